@@ -5,7 +5,8 @@ spectrum and of a 200-part family (the spectrum plus seeded random variants) run
 worker processes and on a 2-worker Dask LocalCluster; a what-if sweep of 8 kit variants of
 wbk-paper runs with 1 and 2 workers. Prints JSON with wall times, speed-ups and the time per
 part as the family grows. Target on a 2-core machine: the 200-part stage >= 1.7x faster
-with 2 worker processes than with 1.
+with 2 worker processes than with 1. Each stage is timed three times, interleaved, and the
+best time of each executor is compared.
 
     python experiments/bench_scale.py
 """
@@ -14,6 +15,7 @@ import functools
 import json
 import os
 import platform
+import statistics
 import time
 
 from bench_family import family_of
@@ -63,23 +65,36 @@ VARIANTS = [
 ]
 
 
+REPEATS = 3
+
+
 def main():
     rows = {}
     for n in (35, 200):
         parts = family_of(n)
-        one = stage_seconds(parts, "processes:1")
-        two = stage_seconds(parts, "processes:2")
-        dask_two = stage_seconds(parts, "dask-local:2")
-        local = stage_seconds(parts, "local") if n == 35 else None
+        executors = ["processes:1", "processes:2", "dask-local:2"] + (["local"] if n == 35 else [])
+        # Interleaved repeats, best of each: a noisy neighbour on a shared machine slows
+        # single runs by 20-40 %, and not the same runs for every executor.
+        runs = {ex: [] for ex in executors}
+        for _ in range(REPEATS):
+            for ex in executors:
+                runs[ex].append(stage_seconds(parts, ex))
+        best = {ex: min(times) for ex, times in runs.items()}
+        one, two, dask_two = best["processes:1"], best["processes:2"], best["dask-local:2"]
         rows[n] = {
             "parts": n,
-            "local_seconds": None if local is None else round(local, 2),
+            "repeats": REPEATS,
+            "local_seconds": round(best["local"], 2) if "local" in best else None,
             "processes_1_seconds": round(one, 2),
             "processes_2_seconds": round(two, 2),
             "dask_local_2_seconds": round(dask_two, 2),
             "speedup_processes": round(one / two, 2),
             "speedup_dask": round(one / dask_two, 2),
+            "speedup_processes_median_runs": round(
+                statistics.median(runs["processes:1"]) / statistics.median(runs["processes:2"]), 2
+            ),
             "seconds_per_part_1_worker": round(one / n, 4),
+            "all_runs_seconds": {ex: [round(t, 2) for t in times] for ex, times in runs.items()},
         }
     sweep = {}
     parts = family_of(35)

@@ -6,6 +6,10 @@ worker processes (the standard library's process pool); ``dask-local[:N]`` start
 running Dask scheduler. Tasks are plain functions of picklable arguments (file bytes and
 arrays, never live meshes or solver objects). A task that raises, or whose worker dies, is
 retried once and then reported as that item's failure; the other items go on.
+
+Every worker runs its numerical libraries (OpenBLAS and the like) on one thread, as Dask's
+nanny does for its workers: N workers on N cores, each with a multi-threaded BLAS, would
+ask for N x N threads and spend the difference waiting for one another.
 """
 
 from __future__ import annotations
@@ -67,6 +71,36 @@ def parse_executor(spec: str) -> tuple[str, object]:
     return kind, os.cpu_count() or 1
 
 
+def _one_thread_per_worker():
+    """Process-pool initializer: numerical libraries of this worker on one thread."""
+    global _LIMITS
+    from threadpoolctl import threadpool_limits
+
+    _LIMITS = threadpool_limits(limits=1)
+
+
+_LIMITS = None
+
+
+def _process_pool(workers: int) -> ProcessPoolExecutor:
+    return ProcessPoolExecutor(max_workers=workers, initializer=_one_thread_per_worker)
+
+
+def _chunks(count: int, workers: int) -> list[range]:
+    """Split ``range(count)`` into chunks that shrink towards the end (guided scheduling).
+
+    A task per item costs more to schedule than a light item takes; one large chunk at the
+    end leaves the other workers idle. Each chunk takes a share of what remains, at most 8
+    items, so the last items go one at a time.
+    """
+    chunks, first = [], 0
+    while first < count:
+        size = max(1, min(8, (count - first) // (4 * workers)))
+        chunks.append(range(first, first + size))
+        first += size
+    return chunks
+
+
 def _guarded(fn, item):
     """Run a task and turn any exception into a picklable error text."""
     try:
@@ -102,7 +136,7 @@ class Executor:
 
     def __enter__(self):
         if self.kind == "processes":
-            self._pool = ProcessPoolExecutor(max_workers=self.argument)
+            self._pool = _process_pool(self.argument)
         elif self.kind in ("dask", "dask-local"):
             try:
                 from dask.distributed import Client, LocalCluster
@@ -175,12 +209,11 @@ class Executor:
             # Send the function (and the data bound to it) to every worker once, not with
             # every task.
             fn = self._client.scatter(fn, broadcast=True, hash=False)
-        # Items travel in small chunks: a task per part costs more to schedule than a
-        # light part takes to prepare. A lost or failed item is retried once, alone.
-        size = max(1, min(8, len(items) // (4 * self.workers)))
+        # Items travel in chunks that shrink towards the end (see _chunks). A lost or
+        # failed item is retried once, alone.
         pending = {}
-        for first in range(0, len(items), size):
-            chunk = list(range(first, min(first + size, len(items))))
+        for chunk in _chunks(len(items), self.workers):
+            chunk = list(chunk)
             pending[self._submit(_guarded_chunk, fn, [items[i] for i in chunk])] = (chunk, 1)
         while pending:
             if stop is not None and stop():
@@ -220,7 +253,7 @@ class Executor:
             except BrokenProcessPool:
                 # A worker died and took the pool with it: start a fresh one.
                 self._pool.shutdown(cancel_futures=True)
-                self._pool = ProcessPoolExecutor(max_workers=self.argument)
+                self._pool = _process_pool(self.argument)
                 return self._pool.submit(task, fn, items)
         return self._client.submit(task, fn, items, pure=False, retries=0)
 

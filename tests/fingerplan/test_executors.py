@@ -2,7 +2,7 @@ import os
 
 import pytest
 
-from fingerplan.executors import make_executor, parse_executor
+from fingerplan.executors import _chunks, make_executor, parse_executor
 from fingerplan.model import InputError
 
 
@@ -34,6 +34,32 @@ def test_lost_worker_is_retried(spec, tmp_path):
     with make_executor(spec) as ex:
         out = ex.map(die_once, [str(tmp_path / "marker")])
     assert out[0].ok and out[0].value == "survived" and out[0].attempts == 2
+
+
+def blas_threads(_):
+    from threadpoolctl import threadpool_info
+
+    return {pool["internal_api"]: pool["num_threads"] for pool in threadpool_info()}
+
+
+@pytest.mark.parametrize("spec", ["processes:2", "dask-local:2"])
+def test_workers_run_blas_on_one_thread(spec):
+    import numpy  # noqa: F401 - loads OpenBLAS here and so in forked workers
+
+    with make_executor(spec) as ex:
+        out = ex.map(blas_threads, range(4))
+    pools = [o.value for o in out]
+    assert all(o.ok for o in out) and all(pools)
+    assert all(threads == 1 for pool in pools for threads in pool.values()), pools
+
+
+@pytest.mark.parametrize("count, workers", [(1, 1), (7, 2), (35, 2), (200, 2), (1000, 8)])
+def test_chunks_cover_every_item_once_and_shrink(count, workers):
+    chunks = _chunks(count, workers)
+    assert [i for chunk in chunks for i in chunk] == list(range(count))
+    sizes = [len(chunk) for chunk in chunks]
+    assert max(sizes) <= 8 and sizes[-1] == 1
+    assert sizes == sorted(sizes, reverse=True)
 
 
 def test_parse_executor():
