@@ -49,7 +49,7 @@ def bench(name, path, units, repeats, per_grasp):
             t0 = time.perf_counter()
             epsilon_bracket(c.points, c.normals, c.mu, com, result.torque_scale, c.torsional_mu)
             t1 = time.perf_counter()
-            holding_check(len(c)).check(
+            holding_check(len(c), c.soft).check(
                 c.points, c.normals, c.mu, com, result.mass, GRIPPER.force_max, c.torsional_mu
             )
             t2 = time.perf_counter()
@@ -73,7 +73,6 @@ def main():
     repeats = int(sys.argv[1]) if len(sys.argv) > 1 else 3
     per_grasp = {"epsilon": [], "holding": []}
     rows = []
-    holding_check(8)  # compile the conic program once before timing
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         for path in write_spectrum(tmp / "spectrum"):

@@ -26,7 +26,7 @@ import time
 import numpy as np
 
 from fingerplan.solvers.epsilon import epsilon_bracket
-from fingerplan.solvers.holding import HoldingCheck
+from fingerplan.solvers.holding import holding_check
 
 
 def box_grasp(rng):
@@ -94,11 +94,19 @@ def main():
     count = int(sys.argv[1]) if len(sys.argv) > 1 else 50
     seed = int(sys.argv[2]) if len(sys.argv) > 2 else 0
     rng = np.random.default_rng(seed)
-    check = HoldingCheck(8)
     grasps = [(name, make(rng)) for name, make in FAMILIES.items() for _ in range(count)]
 
+    def check_for(points, torsion):
+        # The shared check the pipeline uses: the smallest program that takes the grasp.
+        return holding_check(len(points), torsion is not None and bool(np.any(torsion)))
+
     points, normals, mu, com, _, torsion = grasps[0][1]
-    first, compile_seconds, _ = timed(check.check, points, normals, mu, com, 0.5, 600.0, torsion)
+    first, compile_seconds, _ = timed(
+        check_for(points, torsion).check, points, normals, mu, com, 0.5, 600.0, torsion
+    )
+    for name in FAMILIES:  # compile every program used before timing
+        points, normals, mu, com, _, torsion = next(g for n, g in grasps if n == name)
+        check_for(points, torsion).check(points, normals, mu, com, 0.5, 600.0, torsion)
 
     rows = {
         name: {"eps": [], "eps_cpu": [], "hold": [], "hold_cpu": [], "conv": [], "fc": []}
@@ -107,7 +115,7 @@ def main():
     for name, (points, normals, mu, com, r, torsion) in grasps:
         bracket, wall, cpu = timed(epsilon_bracket, points, normals, mu, com, r, torsion)
         held, hold_wall, hold_cpu = timed(
-            check.check, points, normals, mu, com, 0.5, 600.0, torsion
+            check_for(points, torsion).check, points, normals, mu, com, 0.5, 600.0, torsion
         )
         row = rows[name]
         row["eps"].append(wall)

@@ -98,7 +98,7 @@ def grasp_quality(
         torque_scale,
         contacts.torsional_mu,
     )
-    hold = holding_check(len(contacts)).check(
+    hold = holding_check(len(contacts), contacts.soft).check(
         contacts.points,
         contacts.normals,
         contacts.mu,

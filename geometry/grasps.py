@@ -186,6 +186,11 @@ class Contacts:
     def __len__(self) -> int:
         return len(self.points)
 
+    @property
+    def soft(self) -> bool:
+        """Whether any contact carries a moment about its normal (``torsional_mu > 0``)."""
+        return bool(np.any(self.torsional_mu > 0))
+
     def to_dicts(self) -> list:
         """Return one JSON-ready dict per contact (``torsional_mu`` only where used)."""
         out = []

@@ -35,7 +35,9 @@ The six load cases and the closure test are independent blocks of ONE conic prog
 (maximising the sum of the ``t`` and ``s`` maximises each), built once per maximum contact
 count ``M`` with every grasp-dependent number a ``cp.Parameter`` (DPP), so cvxpy compiles it
 once and every later grasp only updates parameter values. Unused contact slots get zero
-grasp-map columns and no margin.
+grasp-map columns and no margin. A grasp without soft contacts is solved by a program
+without the moments ``tau`` and their bounds (``torsion=False``): a third fewer cones, the
+same optimum.
 
 Gripping force. For a parallel gripper the pads press along the jaw axis, so the total
 normal force is the sum of the two jaw forces, which is how gripper datasheets state the
@@ -155,19 +157,22 @@ class HoldingProblem:
     ----------
     max_contacts : int
         Contact slots M.
+    torsion : bool
+        Whether contacts may carry a moment about their normal (soft contacts).
     problem : cp.Problem
         The DPP problem.
-    wrenches : cp.Parameter (6, 4M + 6)
+    wrenches : cp.Parameter (6, cM + 6)
         ``[G | W]``: the grasp map, columns the wrenches of unit normal forces, unit ``t1``
-        forces, unit ``t2`` forces and unit moments about the normals (N mm, divided by a
-        length) of the M slots, then the six unit load wrenches.
+        forces, unit ``t2`` forces and (with torsion) unit moments about the normals (N mm,
+        divided by a length) of the M slots, then the six unit load wrenches; ``c`` is 4
+        with torsion, else 3.
     cones : cp.Parameter (M, 28), nonneg
         Per slot and block (7 columns each): ``mu``; ``torsional_mu`` (mm); the weight of
         the closure margin ``s`` in the friction cone (1 for a used slot in the closure
         block, else 0); its weight in the torsion bound (``torsional_mu / mu`` there, so
         the test reads ``(torsional_mu f_n - |tau|) mu / torsional_mu >= s``).
-    forces : cp.Variable (4M, 7)
-        Per block the stacked ``f_n, f_1, f_2, tau`` of the slots.
+    forces : cp.Variable (cM, 7)
+        Per block the stacked ``f_n, f_1, f_2`` and (with torsion) ``tau`` of the slots.
     resisted : cp.Variable (6,)
         ``t`` per load case: wrench resisted per newton of total normal force.
     closure : cp.Variable ()
@@ -175,6 +180,7 @@ class HoldingProblem:
     """
 
     max_contacts: int
+    torsion: bool
     problem: cp.Problem
     wrenches: cp.Parameter
     cones: cp.Parameter
@@ -183,7 +189,7 @@ class HoldingProblem:
     closure: cp.Variable
 
 
-def build_holding_problem(max_contacts: int) -> HoldingProblem:
+def build_holding_problem(max_contacts: int, torsion: bool = True) -> HoldingProblem:
     """Build the holding program for up to ``max_contacts`` contacts.
 
     .. math::
@@ -202,6 +208,9 @@ def build_holding_problem(max_contacts: int) -> HoldingProblem:
     ----------
     max_contacts : int
         Contact slots M; a grasp with fewer contacts leaves slots unused.
+    torsion : bool
+        With the moments ``tau`` of soft contacts; without, ``tau = 0`` is left out of the
+        program rather than bounded.
 
     Returns
     -------
@@ -209,17 +218,16 @@ def build_holding_problem(max_contacts: int) -> HoldingProblem:
     """
     if max_contacts < 1:
         raise InputError(f"max_contacts must be at least 1, got {max_contacts!r}")
-    m, k = max_contacts, _BLOCKS
-    wrenches = cp.Parameter((6, 4 * m + 6), name="wrenches")
+    m, k, c = max_contacts, _BLOCKS, _components(torsion)
+    wrenches = cp.Parameter((6, c * m + 6), name="wrenches")
     cones = cp.Parameter((m, 4 * k), nonneg=True, name="cones")
-    grasp_map, loads = wrenches[:, : 4 * m], wrenches[:, 4 * m :]
-    friction, torsion = cones[:, :k], cones[:, k : 2 * k]
+    grasp_map, loads = wrenches[:, : c * m], wrenches[:, c * m :]
+    friction, torsional = cones[:, :k], cones[:, k : 2 * k]
     margin, torsion_margin = cones[:, 2 * k : 3 * k], cones[:, 3 * k :]
-    forces = cp.Variable((4 * m, k), name="forces")
+    forces = cp.Variable((c * m, k), name="forces")
     resisted = cp.Variable(6, name="resisted")
     closure = cp.Variable(name="closure")
     normal, tangent_1, tangent_2 = forces[:m], forces[m : 2 * m], forces[2 * m : 3 * m]
-    twist = forces[3 * m :]
     constraints = [
         # Each load case is balanced by the contact forces, scaled by t.
         grasp_map @ forces[:, :6] + loads @ cp.diag(resisted) == 0,
@@ -231,20 +239,25 @@ def build_holding_problem(max_contacts: int) -> HoldingProblem:
             cp.vstack([cp.vec(tangent_1, order="F"), cp.vec(tangent_2, order="F")]),
             axis=0,
         ),
-        # Torsion bounds of soft contacts (tau = 0 where torsional_mu = 0).
-        cp.SOC(
-            cp.vec(cp.multiply(torsion, normal) - closure * torsion_margin, order="F"),
-            cp.reshape(cp.vec(twist, order="F"), (1, k * m), order="F"),
-            axis=0,
-        ),
         # Contacts push; at most unit total normal force per block.
         normal >= 0,
         cp.sum(normal, axis=0) <= 1,
         closure <= _MARGIN_CAP,
     ]
+    if torsion:
+        # Torsion bounds of soft contacts (tau = 0 where torsional_mu = 0).
+        twist = forces[3 * m :]
+        constraints.append(
+            cp.SOC(
+                cp.vec(cp.multiply(torsional, normal) - closure * torsion_margin, order="F"),
+                cp.reshape(cp.vec(twist, order="F"), (1, k * m), order="F"),
+                axis=0,
+            )
+        )
     problem = cp.Problem(cp.Maximize(cp.sum(resisted) + closure), constraints)
     return HoldingProblem(
         max_contacts=m,
+        torsion=torsion,
         problem=problem,
         wrenches=wrenches,
         cones=cones,
@@ -252,6 +265,11 @@ def build_holding_problem(max_contacts: int) -> HoldingProblem:
         resisted=resisted,
         closure=closure,
     )
+
+
+def _components(torsion: bool) -> int:
+    """Force components per contact: ``f_n, f_1, f_2`` and, with torsion, ``tau``."""
+    return 4 if torsion else 3
 
 
 def load_wrenches(
@@ -323,6 +341,9 @@ class HoldingCheck:
     ----------
     max_contacts : int
         Most contacts of a grasp; fewer leave slots unused (masked).
+    torsion : bool
+        Whether grasps may have soft contacts (``torsional_mu > 0``); a check without
+        torsion solves a smaller program and refuses soft contacts.
     solver_options : dict, optional
         Clarabel settings passed to ``problem.solve`` (e.g. ``{"max_iter": 100}``).
 
@@ -334,9 +355,14 @@ class HoldingCheck:
         Checks run so far.
     """
 
-    def __init__(self, max_contacts: int = 8, *, solver_options: dict | None = None):
-        self.program = build_holding_problem(max_contacts)
-        self.solver_options = dict(solver_options or {})
+    def __init__(
+        self, max_contacts: int = 8, *, torsion: bool = True, solver_options: dict | None = None
+    ):
+        self.program = build_holding_problem(max_contacts, torsion)
+        # A fresh Clarabel solver per check: cvxpy's default (warm_start) updates the
+        # previous grasp's solver in place, whose result then depends, in its last digits,
+        # on the grasps checked before -- and so on which worker checked what.
+        self.solver_options = {"warm_start": False, **(solver_options or {})}
         self.solves = 0
 
     @property
@@ -401,6 +427,11 @@ class HoldingCheck:
                 f"{m} contacts exceed the {slots} slots of this check; "
                 f"use holding_check({m}) or HoldingCheck(max_contacts={m})"
             )
+        if not self.program.torsion and np.any(contacts.torsional_mu > 0):
+            raise InputError(
+                "soft contacts (torsional_mu > 0) need a check with torsion: "
+                "HoldingCheck(torsion=True) or holding_check(m, torsion=True)"
+            )
         for name, value in (("mass_kg", mass_kg), ("max_force_N", max_force_N)):
             if not (math.isfinite(value) and value >= 0):
                 raise InputError(f"{name} must be finite and >= 0, got {value!r}")
@@ -443,12 +474,13 @@ class HoldingCheck:
 
     def _set_parameters(self, contacts, basis, loads, magnitude) -> None:
         program, m, slots, k = self.program, contacts.count, self.max_contacts, _BLOCKS
-        wrenches = np.zeros((6, 4 * slots + 6))
-        for component in range(4):
+        c = _components(program.torsion)
+        wrenches = np.zeros((6, c * slots + 6))
+        for component in range(c):
             wrenches[:, component * slots : component * slots + m] = basis[:, component].T
         # A load case without load (an acceleration cancelling gravity) keeps a unit
         # direction so that t stays bounded; its force is 0 whatever t comes out.
-        unit = wrenches[:, 4 * slots :]
+        unit = wrenches[:, c * slots :]
         unit[:, magnitude > 0] = loads[:, magnitude > 0] / magnitude[magnitude > 0]
         unit[0, magnitude == 0] = 1.0
         program.wrenches.value = wrenches
@@ -477,7 +509,8 @@ class HoldingCheck:
         forces = np.zeros((m, 4))
         if math.isfinite(required) and magnitude[worst] > 0:
             column = np.asarray(program.forces.value[:, worst], dtype=float)
-            forces = column.reshape(4, slots)[:, :m].T * required
+            c = _components(program.torsion)
+            forces[:, :c] = column.reshape(c, slots)[:, :m].T * required
         closure = rank == 6 and margin > CLOSURE_TOL
         reasons = []
         if rank < 6:
@@ -538,19 +571,22 @@ _FAILURE_REASON = {
 
 
 def _slots_for(count: int) -> int:
-    """Slot count of the shared check for a contact count: 8, 16, 32, ..."""
-    return max(8, 1 << (count - 1).bit_length())
+    """Slot count of the shared check for a contact count: 2, 4, 8, 16, ..."""
+    return max(2, 1 << (count - 1).bit_length())
+
+
+def holding_check(max_contacts: int = 8, torsion: bool = True) -> HoldingCheck:
+    """Return the shared :class:`HoldingCheck` with at least ``max_contacts`` slots.
+
+    Instances are cached by slot count (2, 4, 8, 16, ...) and ``torsion``, so each program
+    is built and compiled once per process, and a grasp is solved by the smallest program
+    that takes it (a check without torsion refuses soft contacts). A check re-uses one
+    cvxpy problem, so it is not thread-safe: threads should build their own
+    :class:`HoldingCheck`.
+    """
+    return _shared_check(_slots_for(max_contacts), bool(torsion))
 
 
 @functools.cache
-def holding_check(max_contacts: int = 8) -> HoldingCheck:
-    """Return the shared :class:`HoldingCheck` with at least ``max_contacts`` slots.
-
-    Instances are cached by slot count (8, 16, 32, ...), so each program is built and
-    compiled once per process. A check re-uses one cvxpy problem, so it is not thread-safe:
-    threads should build their own :class:`HoldingCheck`.
-    """
-    slots = _slots_for(max_contacts)
-    if slots != max_contacts:
-        return holding_check(slots)
-    return HoldingCheck(slots)
+def _shared_check(slots: int, torsion: bool) -> HoldingCheck:
+    return HoldingCheck(slots, torsion=torsion)

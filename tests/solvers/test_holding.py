@@ -236,8 +236,12 @@ def test_weightless_part_needs_no_force(check8):
 
 
 def test_shared_checks_are_cached_by_slot_count():
-    assert holding_check(3) is holding_check(8)
+    assert holding_check(3) is holding_check(4)
+    assert holding_check(1).max_contacts == 2
+    assert holding_check(5) is holding_check(8)
     assert holding_check(9).max_contacts == 16
+    assert holding_check(8, False) is not holding_check(8, True)
+    assert not holding_check(8, False).program.torsion
     rng = np.random.default_rng(3)
     points = rng.normal(size=(12, 3))
     points *= 25 / np.linalg.norm(points, axis=1, keepdims=True)
@@ -268,3 +272,37 @@ def test_invalid_input_raises_input_error(check8, change):
     } | change
     with pytest.raises(InputError):
         check8.check(**arguments)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_program_without_torsion_gives_the_same_result(seed):
+    points, normals, mu = _random_grasp(seed, 6)
+    com = np.random.default_rng(seed).normal(scale=2.0, size=3)
+    full = HoldingCheck(8).check(points, normals, mu, com, 0.4, 300.0)
+    small = HoldingCheck(8, torsion=False).check(points, normals, mu, com, 0.4, 300.0)
+    assert (small.holds, small.force_closure) == (full.holds, full.force_closure)
+    np.testing.assert_allclose(small.direction_forces, full.direction_forces, rtol=1e-6)
+    np.testing.assert_allclose(small.closure_margin, full.closure_margin, atol=1e-7)
+    assert small.contact_forces.shape == (6, 4) and np.all(small.contact_forces[:, 3] == 0)
+    # The problem itself is smaller: no moment variables, a third fewer cones.
+    sizes = [c.size for c in HoldingCheck(8, torsion=False).program.problem.variables()]
+    assert sum(sizes) < sum(c.size for c in HoldingCheck(8).program.problem.variables())
+
+
+def test_check_without_torsion_refuses_soft_contacts():
+    points, normals = _two_points()
+    with pytest.raises(InputError, match="torsion"):
+        HoldingCheck(2, torsion=False).check(points, normals, 0.5, np.zeros(3), 0.1, 100.0, 1.0)
+
+
+def test_result_does_not_depend_on_the_checks_before():
+    # Workers check grasps in different orders; each result must come out the same to the
+    # last bit whatever the same check solved before it.
+    grasps = [_random_grasp(seed, 8) for seed in range(4)]
+    forward, backward = HoldingCheck(8), HoldingCheck(8)
+    ahead = [forward.check(p, n, mu, np.zeros(3), 0.5, 500.0) for p, n, mu in grasps]
+    behind = [backward.check(p, n, mu, np.zeros(3), 0.5, 500.0) for p, n, mu in grasps[::-1]]
+    for one, other in zip(ahead, behind[::-1], strict=True):
+        assert np.array_equal(one.direction_forces, other.direction_forces)
+        assert np.array_equal(one.contact_forces, other.contact_forces)
+        assert one.closure_margin == other.closure_margin
