@@ -738,9 +738,11 @@ def _pareto(run: _Stages, data: CoverData, best, k_star, g_star) -> list:
             "status": status,
         }
 
+    previous = None  # the assignment of the point k - 1, once k - 1 >= K*
     for k in range(1, upper + 1):
         if k == k_star:
             front.append(point(k, best, run.main_status))
+            previous = best
             continue
         if run.remaining() <= 0:
             front.append({"configurations": k, "status": "NOT_SOLVED"})
@@ -751,7 +753,9 @@ def _pareto(run: _Stages, data: CoverData, best, k_star, g_star) -> list:
             cm.model.add(cm.configurations <= k)
             return cm
 
-        hint = best if k >= k_star else None
+        # The point k - 1 is a plan with at most k configurations: start from it, and
+        # never report less than it (the front cannot fall as k grows).
+        hint = previous if k > k_star else None
         status, assignment, value, bound, _ = run.verified(
             f"pareto_{k}",
             make,
@@ -760,11 +764,22 @@ def _pareto(run: _Stages, data: CoverData, best, k_star, g_star) -> list:
             hint,
             budget=per_point,
         )
+        if previous is not None and (
+            assignment is None or _score(data, assignment) < _score(data, previous)
+        ):
+            assignment = previous
         if assignment is None:
             front.append({"configurations": k, "status": status})
             continue
         front.append(point(k, assignment, status))
+        if k > k_star:
+            previous = assignment
     return front
+
+
+def _score(data: CoverData, assignment) -> tuple:
+    """(gripped, utility) of an assignment, the order the Pareto points are compared in."""
+    return int((np.asarray(assignment) >= 0).sum()), _utility(data, assignment)
 
 
 def check_cover(data: CoverData, result: CoverResult, oracle=None) -> list:
