@@ -11,14 +11,13 @@ grasps. The whole grasp pipeline (these stages plus epsilon and ranking) should 
 """
 
 import json
-import os
-import platform
 import sys
 import tempfile
 import time
 from pathlib import Path
 
 import trimesh
+from machine import machine
 
 from fingerplan.geometry.grasps import find_grasps
 from fingerplan.geometry.mesh import load_part
@@ -107,11 +106,7 @@ def main():
         json.dumps(
             {
                 "benchmark": "candidates",
-                "machine": {
-                    "cpus": os.cpu_count(),
-                    "python": platform.python_version(),
-                    "platform": platform.platform(),
-                },
+                "machine": machine(),
                 "repeats": repeats,
                 "results": rows,
                 "slowest": max(rows, key=lambda r: r["seconds"])["part"],

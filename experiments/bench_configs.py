@@ -6,13 +6,13 @@ memory the step allocates (tracemalloc, which numpy reports to) and the process'
 """
 
 import json
-import os
-import platform
 import resource
 import statistics
 import sys
 import time
 import tracemalloc
+
+from machine import machine
 
 from fingerplan.geometry.checks import check_chains
 from fingerplan.geometry.kinematics import forward_kinematics, module_tables
@@ -69,11 +69,7 @@ def main():
         json.dumps(
             {
                 "benchmark": "configs",
-                "machine": {
-                    "cpus": os.cpu_count(),
-                    "python": platform.python_version(),
-                    "platform": platform.platform(),
-                },
+                "machine": machine(),
                 "repeats": repeats,
                 "results": rows,
                 "process_peak_rss_mb": round(

@@ -14,10 +14,10 @@ Prints JSON. Targets on a 2-core machine: the spectrum proven optimal in <= 60 s
 
 import argparse
 import json
-import os
-import platform
 import resource
 import time
+
+from machine import machine
 
 from fingerplan.family import plan_family
 from fingerplan.geometry.spectrum import random_family, spectrum
@@ -94,11 +94,7 @@ def main():
             {
                 "benchmark": "family",
                 "kit": "wbk-paper",
-                "machine": {
-                    "cpus": os.cpu_count(),
-                    "python": platform.python_version(),
-                    "platform": platform.platform(),
-                },
+                "machine": machine(),
                 "spectrum": rows,
                 "sequence_model_on_the_spectrum": compare,
                 "scaling": scaling,

@@ -12,8 +12,6 @@ and holding <= 5 ms median per grasp.
 """
 
 import json
-import os
-import platform
 import statistics
 import sys
 import tempfile
@@ -22,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 from bench_candidates import MESHES, REAL, large_meshes
+from machine import machine
 
 from fingerplan.configurations import configurations
 from fingerplan.geometry.spectrum import write_spectrum
@@ -95,11 +94,7 @@ def main():
         json.dumps(
             {
                 "benchmark": "grasps",
-                "machine": {
-                    "cpus": os.cpu_count(),
-                    "python": platform.python_version(),
-                    "platform": platform.platform(),
-                },
+                "machine": machine(),
                 "repeats": repeats,
                 "results": rows,
                 "per_grasp": {k: stats(v) for k, v in per_grasp.items()},

@@ -11,14 +11,13 @@ on a 2-core machine: <= 2 s per part up to 20k faces (the paper: 21-39 s per par
 """
 
 import json
-import os
-import platform
 import sys
 import tempfile
 import time
 from pathlib import Path
 
 from bench_candidates import MESHES, REAL, large_meshes
+from machine import machine
 
 from fingerplan.configurations import configurations
 from fingerplan.geometry.spectrum import write_spectrum
@@ -64,11 +63,7 @@ def main():
                 "benchmark": "part",
                 "gripper": gripper,
                 "kit": "wbk-paper",
-                "machine": {
-                    "cpus": os.cpu_count(),
-                    "python": platform.python_version(),
-                    "platform": platform.platform(),
-                },
+                "machine": machine(),
                 "results": rows,
                 "max_seconds_up_to_20k_faces": max(r["seconds"] for r in small),
                 "slowest_up_to_20k_faces": max(small, key=lambda r: r["seconds"])["part"],

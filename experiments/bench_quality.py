@@ -17,13 +17,12 @@ Usage: ``python experiments/bench_quality.py [grasps_per_family] [seed]``.
 """
 
 import json
-import os
-import platform
 import statistics
 import sys
 import time
 
 import numpy as np
+from machine import machine
 
 from fingerplan.solvers.epsilon import epsilon_bracket
 from fingerplan.solvers.holding import holding_check
@@ -141,12 +140,7 @@ def main():
         json.dumps(
             {
                 "benchmark": "quality",
-                "machine": {
-                    "cpus": os.cpu_count(),
-                    "python": platform.python_version(),
-                    "platform": platform.platform(),
-                    "load_average": [round(x, 2) for x in os.getloadavg()],
-                },
+                "machine": machine(),
                 "settings": {"grasps_per_family": count, "seed": seed, "rtol": 0.02},
                 "holding_compile_ms": round(1e3 * compile_seconds, 1),
                 "holding_first_status": first.status,

@@ -11,21 +11,18 @@ best time of each executor is compared.
     python experiments/bench_scale.py
 """
 
-import functools
 import json
-import os
-import platform
 import statistics
 import time
 
 from bench_family import family_of
+from machine import machine
 
 from fingerplan.configurations import configurations
 from fingerplan.executors import make_executor
-from fingerplan.family import part_stage
+from fingerplan.family import part_stage_for
 from fingerplan.model import Settings, load_gripper, load_kit
-from fingerplan.model.utility import ScoreRanges
-from fingerplan.pipeline import as_task, width_range
+from fingerplan.pipeline import as_task
 from fingerplan.whatif import what_if
 
 GRIPPER, KIT = load_gripper("schunk-egl-90"), load_kit("wbk-paper")
@@ -34,15 +31,7 @@ SETTINGS = Settings(time_limit=20)
 
 def stage_seconds(parts, executor) -> float:
     chains = configurations(KIT, GRIPPER).valid
-    fn = functools.partial(
-        part_stage,
-        gripper=GRIPPER,
-        pad_size=KIT.tip.pad_size,
-        widths=width_range(chains, GRIPPER),
-        chains=chains,
-        ranges=ScoreRanges.of(GRIPPER, KIT),
-        settings=SETTINGS,
-    )
+    fn = part_stage_for(GRIPPER, KIT, chains, SETTINGS)
     tasks = [as_task(p, i) for i, p in enumerate(parts)]
     with make_executor(executor) as ex:
         ex.map(fn, tasks[: 4 * ex.workers])  # start every worker and warm its imports
@@ -110,11 +99,7 @@ def main():
         json.dumps(
             {
                 "benchmark": "scale",
-                "machine": {
-                    "cpus": os.cpu_count(),
-                    "python": platform.python_version(),
-                    "platform": platform.platform(),
-                },
+                "machine": machine(),
                 "per_part_stage": list(rows.values()),
                 "what_if_8_variants": sweep,
             },

@@ -12,14 +12,13 @@ Usage: python experiments/bench_sequence_model.py [seeds] [time_limit_s]
 """
 
 import json
-import os
-import platform
 import statistics
 import sys
 import time
 from pathlib import Path
 
 import ortools
+from machine import machine
 from ortools.sat.python import cp_model
 
 from fingerplan.geometry.checks import check_chains
@@ -180,12 +179,7 @@ def main():
     kits = [load_kit("wbk-paper"), load_kit(LARGE_KIT)]
     result = {
         "benchmark": "sequence_model",
-        "machine": {
-            "cpus": os.cpu_count(),
-            "load_average_1min": round(os.getloadavg()[0], 2),
-            "python": platform.python_version(),
-            "ortools": ortools.__version__,
-        },
+        "machine": machine(ortools=ortools.__version__),
         "build": [build_row(kit, gripper, slots) for kit in kits for slots in (1, 3)],
         "enumeration": enumeration_rows(gripper),
         "large_kit_first_feasible": large_kit_rows(gripper, seeds, time_limit),

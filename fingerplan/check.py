@@ -41,26 +41,16 @@ def _load(plan):
     return plan
 
 
-def _kit(data: dict):
-    kit = data.get("kit", {})
-    for source in (kit.get("file"), kit.get("name")):
+def _record(data: dict, key: str, load):
+    """Load the plan's kit or gripper (``key``) from its file, or else by its name."""
+    entry = data.get(key, {})
+    for source in (entry.get("file"), entry.get("name")):
         if source:
             try:
-                return load_kit(source)
+                return load(source)
             except CatalogError:
                 continue
-    raise CatalogError("the plan's kit can be found neither at its file nor by name", "kit")
-
-
-def _gripper(data: dict):
-    g = data.get("gripper", {})
-    for source in (g.get("file"), g.get("name")):
-        if source:
-            try:
-                return load_gripper(source)
-            except CatalogError:
-                continue
-    raise CatalogError("the plan's gripper can be found neither at its file nor by name", "gripper")
+    raise CatalogError(f"the plan's {key} can be found neither at its file nor by name", key)
 
 
 def check_plan(plan, meshes=None, sample: int = 6) -> list:
@@ -85,7 +75,7 @@ def check_plan(plan, meshes=None, sample: int = 6) -> list:
         if key not in data:
             return [f"plan has no '{key}'"]
     try:
-        kit, gripper = _kit(data), _gripper(data)
+        kit, gripper = _record(data, "kit", load_kit), _record(data, "gripper", load_gripper)
     except FingerplanError as error:
         return [str(error)]
     settings = data["settings"]

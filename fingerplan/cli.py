@@ -95,7 +95,7 @@ def cmd_configs(args) -> int:
 # -- shared options -------------------------------------------------------------------------
 
 
-def _add_part_options(p, defaults=True) -> None:
+def _add_part_options(p) -> None:
     p.add_argument(
         "--units", default="mm", choices=["mm", "cm", "m", "in"], help="unit of the part files"
     )

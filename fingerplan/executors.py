@@ -72,14 +72,13 @@ def parse_executor(spec: str) -> tuple[str, object]:
 
 
 def _one_thread_per_worker():
-    """Process-pool initializer: numerical libraries of this worker on one thread."""
-    global _LIMITS
+    """Process-pool initializer: numerical libraries of this worker on one thread.
+
+    The limit holds until restored, which a worker never does.
+    """
     from threadpoolctl import threadpool_limits
 
-    _LIMITS = threadpool_limits(limits=1)
-
-
-_LIMITS = None
+    threadpool_limits(limits=1)
 
 
 def _process_pool(workers: int) -> ProcessPoolExecutor:
@@ -192,7 +191,6 @@ class Executor:
         """
         items = list(items)
         outcomes = [None] * len(items)
-        stopped = Outcome(-1, False, error="stopped")
         if self.kind == "local":
             for i, item in enumerate(items):
                 if stop is not None and stop():
@@ -220,7 +218,7 @@ class Executor:
                 for future, (chunk, _) in pending.items():
                     future.cancel()
                     for i in chunk:
-                        outcomes[i] = Outcome(i, False, error=stopped.error)
+                        outcomes[i] = Outcome(i, False, error="stopped")
                 break
             for future in self._as_completed(list(pending), timeout=0.5):
                 chunk, attempt = pending.pop(future)

@@ -54,6 +54,19 @@ def part_stage(task, gripper, pad_size, widths, chains, ranges, settings):
     return grasps, candidate_stage(grasps, chains, gripper, ranges, settings)
 
 
+def part_stage_for(gripper, kit, chains, settings):
+    """Return :func:`part_stage` bound to a gripper, kit and its valid chains, for workers."""
+    return functools.partial(
+        part_stage,
+        gripper=gripper,
+        pad_size=kit.tip.pad_size,
+        widths=width_range(chains, gripper),
+        chains=chains,
+        ranges=ScoreRanges.of(gripper, kit),
+        settings=settings,
+    )
+
+
 def _weights_int(settings: Settings) -> np.ndarray:
     return np.rint(settings.weights.vector() * UTILITY_SCALE).astype(np.int64)
 
@@ -197,16 +210,7 @@ def plan_family(
     config_set = configurations(kit, gripper)
     chains = config_set.valid
     timings["configurations"] = config_set.seconds
-    ranges = ScoreRanges.of(gripper, kit)
-    stage_fn = functools.partial(
-        part_stage,
-        gripper=gripper,
-        pad_size=kit.tip.pad_size,
-        widths=width_range(chains, gripper),
-        chains=chains,
-        ranges=ranges,
-        settings=settings,
-    )
+    stage_fn = part_stage_for(gripper, kit, chains, settings)
     t = time.perf_counter()
     with make_executor(executor) as ex:
         outcomes = ex.map(stage_fn, tasks, on_done=progress, stop=lambda: STOP.requested)
@@ -304,8 +308,7 @@ def _assemble(kit, gripper, settings, chains, stages, candidates, data, index, c
     picked = {p: int(c) for p, c in enumerate(cover.assignment) if c >= 0}
     for p, c in picked.items():
         served[int(data.candidates[c, 2])].append(stages[p].name)
-    n_parts = len(stages)
-    flex = flexibility_levels(n_parts)
+    flex = data.flex_levels
     outcomes, scenes = [], {}
     oracle_fails = {}
     for (p, _variant, _config), (code, _module) in oracle.cache.items():

@@ -90,15 +90,17 @@ def write_outputs(plans, out_dir, *, stem="plan", renders=True, report_title=Non
     dict
         ``{"plans": [...], "report": path, "scenes": [...], "images": [...]}``.
     """
+    from fingerplan.plan import plan_json
     from fingerplan.report.html import report_html
 
     plans = plans if isinstance(plans, (list, tuple)) else [plans]
     out_dir = Path(out_dir)
     written = {"plans": [], "scenes": [], "images": []}
-    all_renders = []
+    all_renders, dicts = [], []
     for plan in plans:
         suffix = "" if len(plans) == 1 else f"-{plan.gripper.name}"
-        written["plans"].append(atomic_write(out_dir / f"{stem}{suffix}.json", plan.to_json()))
+        data = plan.to_dict()
+        written["plans"].append(atomic_write(out_dir / f"{stem}{suffix}.json", plan_json(data)))
         pictures = {}
         if renders:
             for config in plan.configurations:
@@ -112,6 +114,7 @@ def write_outputs(plans, out_dir, *, stem="plan", renders=True, report_title=Non
                 written["scenes"].append(atomic_write(out_dir / f"{base}.glb", glb))
                 written["images"].append(atomic_write(out_dir / f"{base}.png", views["iso"]))
         all_renders.append(pictures)
-    page = report_html([p.to_dict() for p in plans], all_renders, title=report_title)
+        dicts.append(data)
+    page = report_html(dicts, all_renders, title=report_title)
     written["report"] = atomic_write(out_dir / "report.html", page)
     return written

@@ -526,7 +526,6 @@ class CollisionOracle:
         self.settings = settings
         self._frames = {}
         self.cache = {}
-        self.calls = 0
         self.seconds = 0.0
 
     def frame(self, part: int, variant: int) -> GraspFrame:
@@ -555,7 +554,6 @@ class CollisionOracle:
             )
             for c, reason, module in zip(todo, placed.reason, placed.module, strict=True):
                 self.cache[(part, grasp, c)] = (int(reason), int(module))
-            self.calls += len(todo)
             self.seconds += time.perf_counter() - start
         return np.array([self.cache[(part, grasp, c)][0] == 0 for c in configs.tolist()])
 

@@ -21,7 +21,7 @@ from fingerplan.geometry.kinematics import Chains, finger_boxes
 from fingerplan.model import Configuration, Gripper, Kit, Settings
 from fingerplan.model.utility import CRITERIA
 
-__all__ = ["SCHEMA", "PartOutcome", "PlannedConfiguration", "Plan"]
+__all__ = ["SCHEMA", "PartOutcome", "PlannedConfiguration", "Plan", "plan_json"]
 
 SCHEMA = 1
 
@@ -83,6 +83,11 @@ class PartOutcome:
         }
         out.update(copy.deepcopy(self.data))
         return out
+
+
+def plan_json(data: dict) -> str:
+    """Return the ``plan.json`` text of a plan's dict (sorted keys, stable across runs)."""
+    return json.dumps(data, indent=1, sort_keys=True) + "\n"
 
 
 @dataclass(frozen=True, eq=False, slots=True)
@@ -210,7 +215,7 @@ class Plan:
 
     def to_json(self, timings: bool = True) -> str:
         """Return ``plan.json`` as text (sorted keys, stable across runs)."""
-        return json.dumps(self.to_dict(timings), indent=1, sort_keys=True) + "\n"
+        return plan_json(self.to_dict(timings))
 
     def summary(self) -> dict:
         """Return the counts of a one-line summary."""

@@ -13,17 +13,17 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from fingerplan.configurations import configurations
+from fingerplan.family import part_stage_for
 from fingerplan.geometry.checks import RULES
 from fingerplan.geometry.placement import PLACEMENT_RULES
 from fingerplan.model import Configuration, Settings, load_gripper, load_kit
-from fingerplan.model.utility import CRITERIA, ScoreRanges
+from fingerplan.model.utility import CRITERIA
 from fingerplan.pipeline import (
     Candidates,
     CollisionOracle,
     GraspVariant,
     PartGrasps,
     as_task,
-    candidate_stage,
     grasp_stage,
     width_range,
 )
@@ -186,21 +186,18 @@ def plan_part(part, gripper, kit, settings: Settings | None = None, pose=None) -
     config_set = configurations(kit, gripper)
     chains = config_set.valid
     seconds = {"configurations": config_set.seconds}
-    task = as_task(part, 0, pose)
-    grasps = grasp_stage(task, gripper, kit.tip.pad_size, width_range(chains, gripper), settings)
+    grasps, cand = part_stage_for(gripper, kit, chains, settings)(as_task(part, 0, pose))
     seconds["grasps"] = grasps.seconds.get("total", time.perf_counter() - start)
     independent = config_set.checks.counts()
     assert tuple(independent) == RULES
     dependent = {rule: 0 for rule in PLACEMENT_RULES}
     ranked = ()
     t = time.perf_counter()
-    if grasps.status == "ok":
-        ranges = ScoreRanges.of(gripper, kit)
-        cand = candidate_stage(grasps, chains, gripper, ranges, settings)
+    if cand is not None:
         ranked, dependent = _rank(grasps, cand, chains, gripper, settings)
     else:
         dependent["no_grasp"] = len(chains)
-    seconds["checks"] = time.perf_counter() - t
+    seconds["checks"] = (cand.seconds if cand is not None else 0.0) + time.perf_counter() - t
     seconds["total"] = time.perf_counter() - start
     return PartPlan(
         grasps,

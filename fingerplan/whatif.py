@@ -261,20 +261,25 @@ class WhatIf:
         }
 
 
-def _variant_stage(kit, stages, gripper, settings):
-    """Compute the configurations and candidates of one kit variant (runs on a worker)."""
+def _variant(kit, gripper) -> tuple:
+    """``(kit, valid chains, summary)`` of a kit variant: what its worker needs, and no more."""
     config_set = configurations(kit, gripper)
-    chains = config_set.valid
+    summary = {
+        "sequences": len(config_set.sequences),
+        "valid": len(config_set.valid),
+        "configurations_seconds": round(config_set.seconds, 4),
+    }
+    return kit, config_set.valid, summary
+
+
+def _variant_stage(variant, stages, gripper, settings):
+    """Compute the candidates of one kit variant from :func:`_variant` (runs on a worker)."""
+    kit, chains, summary = variant
     ranges = ScoreRanges.of(gripper, kit)
     candidates = [
         candidate_stage(s, chains, gripper, ranges, settings) if s.status == "ok" else None
         for s in stages
     ]
-    summary = {
-        "sequences": len(config_set.sequences),
-        "valid": len(chains),
-        "configurations_seconds": round(config_set.seconds, 4),
-    }
     return chains, candidates, summary
 
 
@@ -336,10 +341,13 @@ def what_if(
     models = [choose_model(k, "auto") for k in kits]
     # The parts' grasps do not depend on the kit beyond its reach: find them once, for
     # the widest span any variant reaches (any width, if a variant is beyond enumeration).
+    enumerable = [
+        _variant(k, gripper) for k, how in zip(kits, models, strict=True) if how == "enumerate"
+    ]
     if "sequence" in models:
         widths = (0.0, math.inf)
     else:
-        spans = [width_range(configurations(k, gripper).valid, gripper) for k in kits]
+        spans = [width_range(chains, gripper) for _, chains, _ in enumerable]
         widths = (min(s[0] for s in spans), max(s[1] for s in spans))
     tasks = [as_task(item, i) for i, item in enumerate(parts)]
     grasp_fn = functools.partial(
@@ -358,7 +366,6 @@ def what_if(
         variant_fn = functools.partial(
             _variant_stage, stages=stages, gripper=gripper, settings=settings
         )
-        enumerable = [k for k, m in zip(kits, models, strict=True) if m == "enumerate"]
         prepared = iter(ex.map(variant_fn, enumerable))
     results = []
     for k, label, how in zip(kits, labels, models, strict=True):

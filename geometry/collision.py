@@ -13,6 +13,8 @@ import numpy as np
 
 from fingerplan.model import SolverError
 
+from .kinematics import boxes_overlap
+
 __all__ = ["MeshCollider"]
 
 
@@ -65,16 +67,7 @@ class MeshCollider:
         boxes = np.asarray(boxes, dtype=float).reshape(-1, 6)
         local = boxes - np.repeat(np.asarray(shift, dtype=float), 2)
         hit = np.zeros(len(local), dtype=bool)
-        a = self.aabb
-        with np.errstate(invalid="ignore"):
-            candidate = (
-                (local[:, 0] < a[1])
-                & (a[0] < local[:, 1])
-                & (local[:, 2] < a[3])
-                & (a[2] < local[:, 3])
-                & (local[:, 4] < a[5])
-                & (a[4] < local[:, 5])
-            )
+        candidate = boxes_overlap(local, self.aabb, tol=0.0)
         for i in np.flatnonzero(candidate):
             lo, hi = local[i, ::2], local[i, 1::2]
             size = hi - lo

@@ -25,6 +25,7 @@ import numpy as np
 import trimesh
 
 from fingerplan.model import InputError
+from fingerplan.model.settings import UNITS_TO_MM
 
 from .simplify import BYTES_PER_FACE, MAX_FACES, MAX_LOAD_FACES, merge_exact, simplify
 
@@ -32,7 +33,7 @@ __all__ = ["UNITS", "PartError", "Part", "load_part", "winding_numbers"]
 
 log = logging.getLogger(__name__)
 
-UNITS = {"mm": 1.0, "cm": 10.0, "m": 1000.0, "in": 25.4}
+UNITS = UNITS_TO_MM
 """Millimetres per file unit, for the units a part file may be given in."""
 
 UNIT_NAMES = {"mm": "millimetres", "cm": "centimetres", "m": "metres", "in": "inches"}
@@ -440,10 +441,8 @@ def _too_many(faces: int, limit: int, label: str) -> PartError:
 
 def _stl_facet_count(data: bytes) -> int | None:
     """Facets in an STL file: the binary count, or ``facet`` keywords in ASCII."""
-    if len(data) >= 84:
-        count = int(np.frombuffer(data[80:84], "<u4")[0])
-        if len(data) == 84 + 50 * count:
-            return count
+    if _is_binary_stl(data):
+        return int(np.frombuffer(data[80:84], "<u4")[0])
     return len(re.findall(rb"(?im)^\s*facet\b", data))
 
 
@@ -451,11 +450,7 @@ def _looks_like(data: bytes, file_type: str) -> bool:
     """Whether ``data`` carries the signature of ``file_type`` (to tell corrupt from garbage)."""
     head = data[:512].lstrip().lower()
     if file_type == "stl":
-        if len(data) >= 84:
-            count = int(np.frombuffer(data[80:84], "<u4")[0])
-            if len(data) == 84 + 50 * count:
-                return True
-        return head.startswith(b"solid")
+        return _is_binary_stl(data) or head.startswith(b"solid")
     if file_type == "obj":
         lines = [line.strip() for line in data[:4096].splitlines()]
         keys = {b"v", b"vt", b"vn", b"f", b"o", b"g", b"s", b"usemtl", b"mtllib", b"l"}

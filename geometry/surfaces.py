@@ -308,7 +308,7 @@ def _curved_surfaces(mesh: MeshArrays, flat_deg: float, smooth_deg: float):
     bend_labels = np.unique(labels[adjacency[bending, 0]])
     sizes = np.bincount(labels)
     found = []
-    tol = max(LENGTH_TOLERANCE_REL * float(np.linalg.norm(mesh.extents)), 1e-6)
+    tol = length_tolerance(mesh)
     for label in bend_labels:
         if sizes[label] < MIN_CURVED_FACES:
             continue
@@ -344,16 +344,8 @@ def _fit_sphere(mesh, faces, tol):
     spread = np.linalg.eigvalsh(normals.T @ normals / len(faces))
     if spread[0] < 0.05:  # the normals do not span three directions
         return None
-    design = np.column_stack([2 * points, np.ones(len(points))])
-    rhs = (points**2).sum(axis=1)
-    solution, *_ = np.linalg.lstsq(design, rhs, rcond=None)
-    center = solution[:3]
-    radius_sq = solution[3] + center @ center
-    if radius_sq <= 0:
-        return None
-    radius = float(np.sqrt(radius_sq))
-    residual = np.abs(np.linalg.norm(points - center, axis=1) - radius)
-    if residual.max() > FIT_TOLERANCE * radius + tol:
+    center = _round_fit(points, tol)
+    if center is None:
         return None
     centroids = mesh.triangles_center[faces]
     convex = _convex(normals, centroids, center)
@@ -387,15 +379,8 @@ def _fit_cylinder(mesh, faces, tol):
     basis = _plane_basis(axis)
     points = mesh.vertices[np.unique(mesh.faces[inliers])]
     flat = points @ basis.T
-    design = np.column_stack([2 * flat, np.ones(len(flat))])
-    solution, *_ = np.linalg.lstsq(design, (flat**2).sum(axis=1), rcond=None)
-    center_2d = solution[:2]
-    radius_sq = solution[2] + center_2d @ center_2d
-    if radius_sq <= 0:
-        return None
-    radius = float(np.sqrt(radius_sq))
-    residual = np.abs(np.linalg.norm(flat - center_2d, axis=1) - radius)
-    if residual.max() > FIT_TOLERANCE * radius + tol:
+    center_2d = _round_fit(flat, tol)
+    if center_2d is None:
         return None
     # the normals must turn around the axis by a visible angle, else this is a flat strip
     if _angular_span(inlier_normals, basis) < np.radians(2 * SMOOTH_ANGLE_DEG):
@@ -413,6 +398,25 @@ def _fit_cylinder(mesh, faces, tol):
         "convex": convex,
         "faces": inliers,
     }
+
+
+def _round_fit(points: np.ndarray, tol: float):
+    """Centre of the least-squares circle (2-D points) or sphere (3-D) through ``points``.
+
+    The algebraic fit ``|p|^2 = 2 c.p + (r^2 - |c|^2)``; ``None`` when it has no real radius
+    or a point lies further than ``FIT_TOLERANCE * r + tol`` from it.
+    """
+    design = np.column_stack([2 * points, np.ones(len(points))])
+    solution, *_ = np.linalg.lstsq(design, (points**2).sum(axis=1), rcond=None)
+    center = solution[:-1]
+    radius_sq = solution[-1] + center @ center
+    if radius_sq <= 0:
+        return None
+    radius = float(np.sqrt(radius_sq))
+    residual = np.abs(np.linalg.norm(points - center, axis=1) - radius)
+    if residual.max() > FIT_TOLERANCE * radius + tol:
+        return None
+    return center
 
 
 def _angular_span(normals: np.ndarray, basis: np.ndarray) -> float:

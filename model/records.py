@@ -388,4 +388,4 @@ class Configuration:
         return "-".join(self.right_modules)
 
     def __str__(self) -> str:
-        return "-".join((self.kit.base.name, *self.sequence, self.kit.tip.name))
+        return self.label

@@ -20,10 +20,7 @@ import numpy as np
 
 from fingerplan.model import InputError
 
-__all__ = ["DEFAULT_MU", "ContactSet", "tangent_basis", "wrench_basis"]
-
-DEFAULT_MU = 0.3
-"""Coulomb friction coefficient used when a caller has no better value."""
+__all__ = ["ContactSet", "tangent_basis", "wrench_basis"]
 
 _UNIT_TOL = 1e-6
 

@@ -105,13 +105,6 @@ class CoverData:
         served = np.arange(self.n_parts + 1)
         return self.flex_weight * served * self.flex_levels
 
-    def by_part(self) -> list:
-        """Candidate indices of each part."""
-        out = [[] for _ in range(self.n_parts)]
-        for c, p in enumerate(self.candidates[:, 0]):
-            out[p].append(c)
-        return out
-
 
 @dataclass(frozen=True, eq=False, slots=True)
 class CoverSettings:
@@ -275,12 +268,6 @@ class CoverModel:
     gripped: object
     configurations: object
     utility: object
-    hinters: list = field(default_factory=list)
-
-    def extra_hints(self, picked: set):
-        """Hints for variables added after building (each hinter maps picks to pairs)."""
-        for hinter in self.hinters:
-            yield from hinter(picked)
 
 
 def representatives(data: CoverData, excluded=()) -> np.ndarray:
@@ -444,8 +431,6 @@ class _Stages:
         for s, var in cm.served.items():
             cm.model.add_hint(var, served[s])
             cm.model.add_hint(cm.flex[s], int(table[served[s]]))
-        for var, value in cm.extra_hints(picked):
-            cm.model.add_hint(var, value)
 
     def verified(self, name, make, objective, sense, hint, budget=None):
         """Solve, verify every assignment with the oracle, exclude failures, repeat.

@@ -27,21 +27,12 @@ from ortools.sat.python import cp_model
 from fingerplan.model import Gripper, Kit
 from fingerplan.model.utility import CRITERIA, LEVELS, ScoreRanges, flexibility_levels, level
 
-from .cover import solve_stoppably
+from .cover import _STATUS, UTILITY_SCALE, solve_stoppably
 from .sequence_model import LENGTH_UNITS_PER_MM, SOLVER_PARAMETERS, build_sequence_model
 
 __all__ = ["Demand", "SequenceCoverSettings", "SequenceCoverResult", "solve_sequence_cover"]
 
 UNITS = LENGTH_UNITS_PER_MM
-UTILITY_UNITS = 10_000
-
-_STATUS = {
-    cp_model.OPTIMAL: "OPTIMAL",
-    cp_model.FEASIBLE: "FEASIBLE",
-    cp_model.INFEASIBLE: "INFEASIBLE",
-    cp_model.MODEL_INVALID: "MODEL_INVALID",
-    cp_model.UNKNOWN: "UNKNOWN",
-}
 
 
 @dataclass(frozen=True, eq=False, slots=True)
@@ -153,7 +144,7 @@ class _Builder:
         self.m = m
         s = settings
         k_range = range(s.slots)
-        w = [int(round(x)) for x in np.asarray(s.weights) * UTILITY_UNITS]
+        w = [int(round(x)) for x in np.asarray(s.weights) * UTILITY_SCALE]
         weight = dict(zip(CRITERIA, w, strict=True))
         r = s.ranges
         x_open, x_closed = gripper.jaw_open_x, gripper.jaw_closed_x
@@ -260,7 +251,7 @@ class _Builder:
         self.utility = sum(self.value.values()) + sum(flex)
         self.gripped = n_parts - sum(self.missed.values())
         self.used = sum(sm.used[k] for k in k_range)
-        u_max = 5 * UTILITY_UNITS * max(n_parts, 1) + 1
+        u_max = 5 * UTILITY_SCALE * max(n_parts, 1) + 1
         w_used = u_max
         w_gripped = w_used * (s.slots + 1)
         m.maximize(self.gripped * w_gripped - self.used * w_used + self.utility)
@@ -387,8 +378,7 @@ def solve_sequence_cover(
         code = solve_stoppably(solver, builder.m, stop, seen)
         iterations += 1
         if code not in (cp_model.OPTIMAL, cp_model.FEASIBLE):
-            if best is None:
-                status = _STATUS.get(code, "UNKNOWN")
+            status = _STATUS.get(code, "UNKNOWN")
             break
         sequences, assignment = builder.read(solver)
         proposed.extend(seen.sequences)
@@ -416,9 +406,9 @@ def solve_sequence_cover(
             gripped = len(assignment)
             utility = objective - gripped * w_gripped + len(sequences) * w_used
             best = (sequences, assignment)
-            value = utility / UTILITY_UNITS
+            value = utility / UTILITY_SCALE
             limit = top - gripped * w_gripped + len(sequences) * w_used
-            bound = max(value, limit / UTILITY_UNITS)
+            bound = max(value, limit / UTILITY_SCALE)
             status = "OPTIMAL" if code == cp_model.OPTIMAL else "FEASIBLE"
             if progress:
                 progress("sequence model", value, bound)
@@ -426,13 +416,9 @@ def solve_sequence_cover(
             break
         if partial:
             kept = _repaired(assignment, sequences, builder.demands, verdicts)
-            if kept:
-                used = sorted({k for _, k in kept.values()})
-                best = ([sequences[k] for k in used], kept)
-                status = "FEASIBLE"
+            if kept[1]:
+                best, status = kept, "FEASIBLE"
                 break
-        if best is not None:
-            builder.hint(*best)
     if best is None and initial is not None and initial[0]:
         best, status = initial, "FEASIBLE"
     if status == "OPTIMAL" and (time.perf_counter() - start) >= settings.time_limit:
@@ -453,8 +439,11 @@ def solve_sequence_cover(
     )
 
 
-def _repaired(assignment, sequences, demands, verdicts) -> dict:
-    """Keep the picks that passed; move a failed part to a grasp that passes, if any."""
+def _repaired(assignment, sequences, demands, verdicts) -> tuple[list, dict]:
+    """Keep the picks that passed; move a failed part to a grasp that passes, if any.
+
+    Returns the sequences still used and the assignment renumbered onto them.
+    """
     out = {}
     for p, (g, k) in assignment.items():
         if verdicts.get((p, g, sequences[k])):
@@ -469,7 +458,7 @@ def _repaired(assignment, sequences, demands, verdicts) -> dict:
                     break
             if p in out:
                 break
-    # A sequence left without parts is dropped (the caller keeps those still used).
+    # A sequence left without parts is dropped.
     used = sorted({k for _, k in out.values()})
     renumber = {k: i for i, k in enumerate(used)}
-    return {p: (g, renumber[k]) for p, (g, k) in out.items()}
+    return [sequences[k] for k in used], {p: (g, renumber[k]) for p, (g, k) in out.items()}

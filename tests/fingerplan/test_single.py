@@ -8,8 +8,8 @@ from fingerplan.family import plan_family
 from fingerplan.geometry.spectrum import spectrum_part
 from fingerplan.model import Settings, load_gripper, load_kit
 from fingerplan.model.utility import ScoreRanges
-from fingerplan.pipeline import CollisionOracle, as_task, candidate_stage, grasp_stage, width_range
-from fingerplan.single import plan_part
+from fingerplan.pipeline import CollisionOracle, candidate_stage
+from fingerplan.single import find_part_grasps, plan_part
 
 SETTINGS = Settings(time_limit=20)
 
@@ -33,15 +33,9 @@ def test_mushroom_cap_catches_straight_fingers():
     mushroom = spectrum_part("mushroom", 5)
     gripper, kit = load_gripper("schunk-egl-90"), load_kit("wbk-paper")
     chains = configurations(kit, gripper).valid
-    grasps = grasp_stage(
-        as_task(mushroom, 0, np.eye(4)),
-        gripper,
-        kit.tip.pad_size,
-        width_range(chains, gripper),
-        SETTINGS,
-    )
+    grasps = find_part_grasps(mushroom, gripper, kit, SETTINGS, pose=np.eye(4))
     assert grasps.pose.given and grasps.status == "ok"
-    cap = spectrum_part("mushroom", 5).extents[0]
+    cap = mushroom.extents[0]
     stem = [g for g in range(len(grasps.grasps)) if grasps.grasps[g].grasp.width < 0.75 * cap]
     assert stem, "the stem must offer a grasp"
     cand = candidate_stage(grasps, chains, gripper, ScoreRanges.of(gripper, kit), SETTINGS)

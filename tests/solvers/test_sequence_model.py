@@ -468,3 +468,18 @@ def test_maximum_pad_x_is_the_enumerated_one(paper_kit, egl90):
     assert status == cp_model.OPTIMAL
     assert solver.objective_value == best * LENGTH_UNITS_PER_MM
     assert valid[sm.decode(solver)[0]][0] == best
+
+
+def test_repaired_assignment_names_the_sequences_it_keeps():
+    from fingerplan.solvers.cover_sequences import Demand, _repaired
+
+    a, b = ("A",), ("B",)
+    demands = [Demand(p, 0, 30.0, 10.0, 20.0, 15.0) for p in (0, 1)]
+    # Part 0 was put on A and fails there but passes on B; part 1 passes on B.
+    verdicts = {(0, 0, a): False, (0, 0, b): True, (1, 0, b): True}
+    kept, assignment = _repaired({0: (0, 0), 1: (0, 1)}, [a, b], demands, verdicts)
+    assert kept == [b] and assignment == {0: (0, 0), 1: (0, 0)}
+    # A part with no passing grasp is dropped, and so is a sequence left without parts.
+    verdicts[0, 0, b] = False
+    kept, assignment = _repaired({0: (0, 0), 1: (0, 1)}, [a, b], demands, verdicts)
+    assert kept == [b] and assignment == {1: (0, 0)}
