@@ -23,13 +23,14 @@ from pathlib import Path
 import numpy as np
 
 from fingerplan.model import CatalogError, Configuration, FingerplanError, load_gripper, load_kit
+from fingerplan.model.constants import TOLERANCES
 
 __all__ = ["check_plan"]
 
-TOL = 1e-4
+TOL = TOLERANCES.check_position
 """Tolerance on positions, mm (plan.json rounds to 1e-6)."""
 
-ANGLE_TOL_DEG = 2.5
+ANGLE_TOL_DEG = TOLERANCES.check_angle_deg
 """Tolerance on the grasp normals' alignment with the jaw axis (the grasp search uses 2)."""
 
 
@@ -143,8 +144,8 @@ def _rigid(matrix) -> bool:
     r = m[:3, :3]
     return (
         m.shape == (4, 4)
-        and np.allclose(r @ r.T, np.eye(3), atol=1e-6)
-        and np.isclose(np.linalg.det(r), 1.0, atol=1e-6)
+        and np.allclose(r @ r.T, np.eye(3), atol=TOLERANCES.check_rigid)
+        and np.isclose(np.linalg.det(r), 1.0, atol=TOLERANCES.check_rigid)
         and np.allclose(m[3], [0, 0, 0, 1])
     )
 
@@ -182,8 +183,9 @@ def _check_part(part, config, kit, gripper, settings, meshes, sample) -> list:
     rot, move = transform[:3, :3], transform[:3, 3]
     grasp = part["grasp"]
     points = np.asarray(grasp["points"], float) @ rot.T + move
-    if not np.allclose(points[0], expect["right"], atol=1e-3) or not np.allclose(
-        points[1], expect["left"], atol=1e-3
+    near = TOLERANCES.check_contact
+    if not np.allclose(points[0], expect["right"], atol=near) or not np.allclose(
+        points[1], expect["left"], atol=near
     ):
         problems.append(f"{where}: the pads are not on the grasp points")
     normals = np.asarray(grasp["normals"], float) @ rot.T
@@ -236,12 +238,12 @@ def _check_mesh(where, mesh, transform, right, part, config, settings, sample) -
     problems = []
     vertices = trimesh.transform_points(mesh.vertices, transform)
     table = float(part["table_z"])
-    if abs(vertices[:, 2].max() - table) > 1e-3:
+    if abs(vertices[:, 2].max() - table) > TOLERANCES.check_contact:
         problems.append(f"{where}: the part does not rest on the table plane")
     if vertices[:, 2].min() < 0.0:
         problems.append(f"{where}: the part reaches into the gripper housing")
     placed = trimesh.Trimesh(vertices, mesh.faces, process=False)
-    tolerance = float(settings.get("contact_tolerance", 0.1)) + 1e-6
+    tolerance = float(settings.get("contact_tolerance", 0.1)) + TOLERANCES.check_contact_extra
     jaw, pre = float(part["jaw_x"]), float(part["pre_grasp_jaw_x"])
     top = vertices[:, 2].min()
     # The boxes at the grasp, swept in closing, and swept in the descent from above.

@@ -12,9 +12,13 @@ import json
 import logging
 import sys
 
-from fingerplan.model import FingerplanError
+from fingerplan.model import DEFAULT_GRIPPER, DEFAULT_KIT, FingerplanError, Settings
+from fingerplan.model.settings import UNITS_TO_MM
 
 EXIT_OK, EXIT_PARTIAL, EXIT_USAGE = 0, 1, 2
+
+DEFAULTS = Settings()
+"""Every option's default is the setting's own default."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -97,23 +101,38 @@ def cmd_configs(args) -> int:
 
 def _add_part_options(p) -> None:
     p.add_argument(
-        "--units", default="mm", choices=["mm", "cm", "m", "in"], help="unit of the part files"
+        "--units", default=DEFAULTS.units, choices=list(UNITS_TO_MM), help="unit of the part files"
     )
-    p.add_argument("--density", type=float, default=2.7, help="g/cm^3 (default aluminium)")
-    p.add_argument("--mu", type=float, default=0.3, help="friction between pad and part")
-    p.add_argument("--safety", type=float, default=2.0, help="factor on the part's weight")
+    p.add_argument(
+        "--density", type=float, default=DEFAULTS.density, help="g/cm^3 (default aluminium)"
+    )
+    p.add_argument("--mu", type=float, default=DEFAULTS.mu, help="friction between pad and part")
+    p.add_argument(
+        "--safety", type=float, default=DEFAULTS.safety, help="factor on the part's weight"
+    )
+
+
+def _add_solver_options(p, time_help: str) -> None:
+    p.add_argument("--time-limit", type=float, default=DEFAULTS.time_limit, help=time_help)
+    p.add_argument("--workers", type=int, default=DEFAULTS.workers, help="CP-SAT search workers")
+    p.add_argument(
+        "--seed", type=int, default=DEFAULTS.seed, help="seed of every random choice"
+    )
 
 
 def _add_plan_options(p) -> None:
-    p.add_argument("--gripper", default="schunk-egl-90", help="gripper name or .toml path")
-    p.add_argument("--kit", default="wbk-paper", help="kit name or .toml path")
+    p.add_argument("--gripper", default=DEFAULT_GRIPPER, help="gripper name or .toml path")
+    p.add_argument("--kit", default=DEFAULT_KIT, help="kit name or .toml path")
     _add_part_options(p)
-    p.add_argument("--top", type=int, default=10, help="grasps kept per part")
+    p.add_argument("--top", type=int, default=DEFAULTS.top_grasps, help="grasps kept per part")
     p.add_argument("--weights", default=None, help="utility weights, e.g. projection=0.3,...")
-    p.add_argument("--max-configs", type=int, default=None, help="at most this many configurations")
-    p.add_argument("--time-limit", type=float, default=60.0, help="seconds for the optimiser")
-    p.add_argument("--workers", type=int, default=2, help="CP-SAT search workers")
-    p.add_argument("--seed", type=int, default=0, help="seed of every random choice")
+    p.add_argument(
+        "--max-configs",
+        type=int,
+        default=DEFAULTS.max_configs,
+        help="at most this many configurations",
+    )
+    _add_solver_options(p, "seconds for the optimiser")
     p.add_argument(
         "--executor",
         default="local",
@@ -129,20 +148,24 @@ def _add_plan_options(p) -> None:
 
 
 def _settings(args):
-    from fingerplan.model import Settings, Weights
+    from fingerplan.model import Weights
 
-    return Settings(
-        units=args.units,
-        density=args.density,
-        mu=args.mu,
-        safety=args.safety,
-        top_grasps=getattr(args, "top", 10),
-        weights=Weights.parse(getattr(args, "weights", None)),
-        max_configs=getattr(args, "max_configs", None),
-        time_limit=getattr(args, "time_limit", 60.0),
-        workers=getattr(args, "workers", 2),
-        seed=getattr(args, "seed", 0),
-    )
+    # Options a subcommand does not have keep the settings' defaults.
+    given = {
+        "units": args.units,
+        "density": args.density,
+        "mu": args.mu,
+        "safety": args.safety,
+        "top_grasps": getattr(args, "top", DEFAULTS.top_grasps),
+        "max_configs": getattr(args, "max_configs", DEFAULTS.max_configs),
+        "time_limit": getattr(args, "time_limit", DEFAULTS.time_limit),
+        "workers": getattr(args, "workers", DEFAULTS.workers),
+        "seed": getattr(args, "seed", DEFAULTS.seed),
+    }
+    weights = getattr(args, "weights", None)
+    if weights is not None:
+        given["weights"] = Weights.parse(weights)
+    return DEFAULTS.replace(**given)
 
 
 def _pose(args):
@@ -552,6 +575,7 @@ def cmd_demo(args) -> int:
 
     from fingerplan.family import plan_family
     from fingerplan.geometry.spectrum import write_spectrum
+    from fingerplan.model.catalog import DEMO_GRIPPERS
     from fingerplan.outputs import write_outputs
     from fingerplan.stop import STOP, stopping_on_sigint
 
@@ -559,7 +583,7 @@ def cmd_demo(args) -> int:
     files = write_spectrum(out / "spectrum")
     settings = _settings(args)
     plans = []
-    for gripper in ("schunk-egl-90", "schunk-egi-80"):
+    for gripper in DEMO_GRIPPERS:
         if STOP.requested:
             break
         with (
@@ -609,17 +633,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_catalog)
 
     p = sub.add_parser("configs", help="count a kit's module sequences a gripper accepts")
-    p.add_argument("--kit", default="wbk-paper", help="kit name or .toml path")
-    p.add_argument("--gripper", default="schunk-egl-90", help="gripper name or .toml path")
+    p.add_argument("--kit", default=DEFAULT_KIT, help="kit name or .toml path")
+    p.add_argument("--gripper", default=DEFAULT_GRIPPER, help="gripper name or .toml path")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.add_argument("--list", action="store_true", help="also list every valid sequence")
     p.set_defaults(func=cmd_configs)
 
     p = sub.add_parser("grasps", help="find where a part can be gripped, and how well")
     p.add_argument("part", help="part file (STL, OBJ, PLY, ...)")
-    p.add_argument("--top", type=int, default=10, help="show the N best grasps")
-    p.add_argument("--gripper", default="schunk-egl-90", help="gripper (its force and span)")
-    p.add_argument("--kit", default="wbk-paper", help="kit (its pad and reach)")
+    p.add_argument("--top", type=int, default=DEFAULTS.top_grasps, help="show the N best grasps")
+    p.add_argument("--gripper", default=DEFAULT_GRIPPER, help="gripper (its force and span)")
+    p.add_argument("--kit", default=DEFAULT_KIT, help="kit (its pad and reach)")
     _add_part_options(p)
     p.add_argument("--json", action="store_true", help="print JSON")
     p.add_argument("--pose", help="resting pose, a 4 x 4 file->rest matrix (JSON or a file)")
@@ -664,10 +688,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("demo", help="plan the paper's workpiece spectrum and write a report")
     p.add_argument("--out", default="fingerplan-demo", metavar="DIR", help="output directory")
-    p.add_argument("--kit", default="wbk-paper", help="kit name or .toml path")
-    p.add_argument("--time-limit", type=float, default=60.0, help="seconds per optimiser run")
-    p.add_argument("--workers", type=int, default=2, help="CP-SAT search workers")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--kit", default=DEFAULT_KIT, help="kit name or .toml path")
+    _add_solver_options(p, "seconds per optimiser run")
     p.add_argument("--executor", default="local", help="where parts are prepared")
     p.add_argument("--no-render", action="store_true", help="skip the 3-D renders")
     _add_part_options(p)

@@ -20,6 +20,7 @@ from fingerplan.geometry.mesh import PartError, load_part
 from fingerplan.geometry.placement import PLACEMENT_RULES, GraspFrame, Placement, place_part
 from fingerplan.geometry.pose import Pose, pose_from_matrix, stable_pose
 from fingerplan.model import FingerplanError, Gripper, InputError, Settings
+from fingerplan.model.constants import TOLERANCES
 from fingerplan.model.utility import CRITERIA, ScoreRanges
 from fingerplan.quality import GraspQuality, grasp_quality
 
@@ -366,7 +367,7 @@ def variant_frame(grasps: PartGrasps, variant: GraspVariant) -> GraspFrame:
 
 def slid_grasp(grasp: Grasp, slide: float) -> Grasp | None:
     """Return the grasp with its pad ``slide`` mm higher on the part (None: no contact left)."""
-    if slide <= 1e-9:
+    if slide <= TOLERANCES.slide_zero:
         return grasp
     return clip_at(grasp, np.asarray(grasp.pad_center) + np.array([0.0, slide]))
 
@@ -386,7 +387,7 @@ def _place(chains, frame, gripper, settings, collide=False) -> Placement:
 
 
 _TABLE = PLACEMENT_RULES.index("table") + 1
-_SLIDE_TOL = 1e-6
+_SLIDE_TOL = TOLERANCES.slide
 
 
 def candidate_stage(

@@ -16,7 +16,14 @@ from fingerplan.configurations import configurations
 from fingerplan.family import part_stage_for
 from fingerplan.geometry.checks import RULES
 from fingerplan.geometry.placement import PLACEMENT_RULES
-from fingerplan.model import Configuration, Settings, load_gripper, load_kit
+from fingerplan.model import (
+    DEFAULT_GRIPPER,
+    DEFAULT_KIT,
+    Configuration,
+    Settings,
+    load_gripper,
+    load_kit,
+)
 from fingerplan.model.utility import CRITERIA
 from fingerplan.pipeline import (
     Candidates,
@@ -149,7 +156,7 @@ class PartPlan:
         }
 
 
-def find_part_grasps(part, gripper="schunk-egl-90", kit="wbk-paper", settings=None, pose=None):
+def find_part_grasps(part, gripper=DEFAULT_GRIPPER, kit=DEFAULT_KIT, settings=None, pose=None):
     """Load one part and find its ranked, holding grasps (no configurations).
 
     Returns

@@ -12,12 +12,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from fingerplan.model import Gripper
+from fingerplan.model.constants import TOLERANCES
 
 from .kinematics import Chains, boxes_overlap, finger_boxes, mirror_x
 
 __all__ = ["RULES", "RULE_TEXT", "CheckResult", "check_chains", "VALID"]
 
-TOL = 1e-9
+TOL = TOLERANCES.rule
 
 RULES = (
     "pad_normal",

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fingerplan.model import Gripper
+from fingerplan.model.constants import GRAVITY
 
 from .collision import MeshCollider
 from .kinematics import Chains, boxes_overlap, finger_boxes, mirror_x
@@ -144,7 +145,7 @@ class GraspFrame:
             part_height=float(np.max(np.asarray(vertices_rest)[:, 2])),
             half_extent=float(np.max(np.abs(vertices[:, 0]))),
             center_of_mass=com,
-            weight=float(mass_kg) * 9.81,
+            weight=float(mass_kg) * GRAVITY,
             vertices=vertices,
             faces=np.asarray(faces),
         )

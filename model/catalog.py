@@ -23,7 +23,24 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-__all__ = ["load_kit", "load_gripper", "list_catalog", "catalog_dir"]
+__all__ = [
+    "DEFAULT_GRIPPER",
+    "DEFAULT_KIT",
+    "DEMO_GRIPPERS",
+    "load_kit",
+    "load_gripper",
+    "list_catalog",
+    "catalog_dir",
+]
+
+DEFAULT_KIT = "wbk-paper"
+"""The kit used when none is given (the paper's construction kit)."""
+
+DEFAULT_GRIPPER = "schunk-egl-90"
+"""The gripper used when none is given."""
+
+DEMO_GRIPPERS = ("schunk-egl-90", "schunk-egi-80")
+"""The grippers ``fingerplan demo`` plans the paper's workpiece spectrum with."""
 
 MAX_LENGTH_MM = 10_000.0
 MAX_COUNT = 64

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .constants import TOLERANCES
 from .errors import CatalogError
 
 __all__ = [
@@ -46,7 +47,7 @@ def elementary_rotation(axis: str, angle_deg: float, where: str = "rotation") ->
     if axis not in _AXES:
         raise CatalogError(f"rotation axis must be 'x', 'y' or 'z', got {axis!r}", where)
     quarter = float(angle_deg) / 90.0
-    if not np.isfinite(quarter) or abs(quarter - round(quarter)) > 1e-9:
+    if not np.isfinite(quarter) or abs(quarter - round(quarter)) > TOLERANCES.rotation:
         raise CatalogError(
             f"rotation angle must be a multiple of 90 degrees, got {angle_deg!r}", where
         )

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .constants import TOLERANCES
 from .errors import InputError
 from .records import Gripper, Kit
 
@@ -75,7 +76,7 @@ class Weights:
                 raise InputError(f"weight of {c} must be >= 0, got {w}", "weights")
             clean[c] = float(w)
         total = sum(clean.values())
-        if abs(total - 1.0) > 1e-6:
+        if abs(total - 1.0) > TOLERANCES.weights_sum:
             raise InputError(f"weights must sum to 1, they sum to {total:g}", "weights")
         object.__setattr__(self, "values", clean)
 
@@ -125,9 +126,9 @@ def level(value, low: float, high: float, higher_is_better: bool = False) -> np.
     int or (n,) int
         5 for the best fifth of the range down to 1 for the worst.
     """
-    span = max(high - low, 1e-12)
+    span = max(high - low, TOLERANCES.span)
     fraction = np.clip((np.asarray(value, dtype=float) - low) / span, 0.0, 1.0)
-    step = np.minimum(np.floor(fraction * LEVELS + 1e-9), LEVELS - 1).astype(int)
+    step = np.minimum(np.floor(fraction * LEVELS + TOLERANCES.level), LEVELS - 1).astype(int)
     return 1 + step if higher_is_better else LEVELS - step
 
 

@@ -19,10 +19,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from fingerplan.model import InputError
+from fingerplan.model.constants import TOLERANCES
 
 __all__ = ["ContactSet", "tangent_basis", "wrench_basis"]
 
-_UNIT_TOL = 1e-6
+_UNIT_TOL = TOLERANCES.unit_normal
 
 
 def _read_only(array: np.ndarray) -> np.ndarray:

@@ -37,6 +37,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from ortools.sat.python import cp_model
 
+from .status import CP_SAT_STATUS as _STATUS
+
 __all__ = [
     "UTILITY_SCALE",
     "CoverData",
@@ -55,13 +57,6 @@ log = logging.getLogger(__name__)
 UTILITY_SCALE = 10_000
 """Utility values are integers in units of 1 / UTILITY_SCALE (weights have 4 decimals)."""
 
-_STATUS = {
-    cp_model.OPTIMAL: "OPTIMAL",
-    cp_model.FEASIBLE: "FEASIBLE",
-    cp_model.INFEASIBLE: "INFEASIBLE",
-    cp_model.MODEL_INVALID: "MODEL_INVALID",
-    cp_model.UNKNOWN: "UNKNOWN",
-}
 
 
 @dataclass(frozen=True, eq=False, slots=True)

@@ -24,15 +24,19 @@ from dataclasses import dataclass, field
 import numpy as np
 from ortools.sat.python import cp_model
 
-from fingerplan.model import Gripper, Kit
+from fingerplan.model import Gripper, Kit, Settings
+from fingerplan.model.constants import TOLERANCES
 from fingerplan.model.utility import CRITERIA, LEVELS, ScoreRanges, flexibility_levels, level
 
-from .cover import _STATUS, UTILITY_SCALE, solve_stoppably
+from .cover import UTILITY_SCALE, solve_stoppably
 from .sequence_model import LENGTH_UNITS_PER_MM, SOLVER_PARAMETERS, build_sequence_model
+from .status import solver_status
 
 __all__ = ["Demand", "SequenceCoverSettings", "SequenceCoverResult", "solve_sequence_cover"]
 
 UNITS = LENGTH_UNITS_PER_MM
+
+_DEFAULTS = Settings()
 
 
 @dataclass(frozen=True, eq=False, slots=True)
@@ -62,17 +66,21 @@ class Demand:
 
 @dataclass(frozen=True, eq=False, slots=True)
 class SequenceCoverSettings:
-    """Settings of a sequence-model cover (mm, s)."""
+    """Settings of a sequence-model cover (mm, s).
+
+    Made from a run's settings by :func:`~fingerplan.solvers.settings.sequence_cover_settings`;
+    the defaults are those of :class:`~fingerplan.model.Settings`.
+    """
 
     slots: int
     weights: np.ndarray
     ranges: ScoreRanges
-    pre_grasp_margin: float = 5.0
-    table_clearance: float = 1.0
-    housing_clearance: float = 1.0
-    time_limit: float = 60.0
-    workers: int = 2
-    seed: int = 0
+    pre_grasp_margin: float = _DEFAULTS.pre_grasp_margin
+    table_clearance: float = _DEFAULTS.table_clearance
+    housing_clearance: float = _DEFAULTS.housing_clearance
+    time_limit: float = _DEFAULTS.time_limit
+    workers: int = _DEFAULTS.workers
+    seed: int = _DEFAULTS.seed
 
 
 @dataclass(frozen=True, eq=False, slots=True)
@@ -187,10 +195,10 @@ class _Builder:
         by_slot = {k: [] for k in k_range}
         slot_max = weight["modules"] * LEVELS + weight["projection"] * LEVELS
         for d in self.demands:
-            lo = math.ceil(UNITS * (d.width / 2 - x_open) - 1e-6)
-            hi = math.floor(UNITS * (d.width / 2 - x_closed) + 1e-6)
+            lo = math.ceil(UNITS * (d.width / 2 - x_open) - TOLERANCES.integer_bound)
+            hi = math.floor(UNITS * (d.width / 2 - x_closed) + TOLERANCES.integer_bound)
             h = round(d.height * UNITS)
-            clear = math.ceil(UNITS * (d.part_height - d.height + hc) - 1e-6)
+            clear = math.ceil(UNITS * (d.part_height - d.height + hc) - TOLERANCES.integer_bound)
             travel_a = round(UNITS * (d.half_extent + s.pre_grasp_margin - d.width / 2))
             travel_b0 = round(UNITS * (x_open - d.width / 2))
             for k in k_range:
@@ -378,7 +386,7 @@ def solve_sequence_cover(
         code = solve_stoppably(solver, builder.m, stop, seen)
         iterations += 1
         if code not in (cp_model.OPTIMAL, cp_model.FEASIBLE):
-            status = _STATUS.get(code, "UNKNOWN")
+            status = solver_status(code)
             break
         sequences, assignment = builder.read(solver)
         proposed.extend(seen.sequences)

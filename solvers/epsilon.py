@@ -60,6 +60,7 @@ import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
 from fingerplan.model import InputError
+from fingerplan.model.constants import TOLERANCES
 
 from .contacts import ContactSet, wrench_basis
 
@@ -67,12 +68,12 @@ __all__ = ["ZERO_WRENCH", "EpsilonBracket", "epsilon_bracket"]
 
 logger = logging.getLogger(__name__)
 
-ZERO_WRENCH = 1e-12
+ZERO_WRENCH = TOLERANCES.zero_wrench
 """Lengths in wrench space below this are floating-point round-off."""
 
 _INITIAL_EDGES = 3
-_VISIBLE = 1e-10  # a point this far above a facet plane is outside the hull
-_BENEATH = 1e-9  # the final check allows vertices this far above a facet plane
+_VISIBLE = TOLERANCES.hull_visible  # a point this far above a facet plane is outside the hull
+_BENEATH = TOLERANCES.hull_beneath  # the final check allows vertices this far above a facet plane
 _GOLDEN_ANGLE = np.pi * (3.0 - np.sqrt(5.0))  # phase between contacts: avoids symmetric ties
 _RIDGES = np.array([[j for j in range(6) if j != k] for k in range(6)])  # (6, 5)
 _KEY_BITS = 12  # vertex indices below 4096: a ridge's five indices fit one int64 key
@@ -417,9 +418,9 @@ class _Pyramids:
         return np.array(contact), np.array(angle), np.array(sign)
 
     def find(self, contact: int, angle: float) -> int | None:
-        """Return the edge of a contact at an angle (within 1e-9 rad), or ``None``."""
+        """Return the edge of a contact at an angle (within ``TOLERANCES.angle``), or ``None``."""
         for k, a in enumerate(self.angles[contact]):
-            if abs((angle - a + math.pi) % (2 * math.pi) - math.pi) < 1e-9:
+            if abs((angle - a + math.pi) % (2 * math.pi) - math.pi) < TOLERANCES.angle:
                 return k
         return None
 
@@ -440,7 +441,7 @@ class _Pyramids:
 def _null_direction(points: np.ndarray) -> tuple[int, np.ndarray | None]:
     """Return the rank of the points' span and a unit normal to it when it is not R^6."""
     _, singular, rows = np.linalg.svd(points, full_matrices=True)
-    rank = int(np.sum(singular > 1e-9 * singular[0]))
+    rank = int(np.sum(singular > TOLERANCES.rank * singular[0]))
     return rank, (rows[-1] if rank < 6 else None)
 
 

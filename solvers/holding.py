@@ -61,6 +61,7 @@ import cvxpy as cp
 import numpy as np
 
 from fingerplan.model import InputError
+from fingerplan.model.constants import GRAVITY, TOLERANCES
 
 from .contacts import ContactSet, wrench_basis
 
@@ -80,11 +81,12 @@ logger = logging.getLogger(__name__)
 DIRECTIONS = ("+x", "-x", "+y", "-y", "+z", "-z")
 """Gravity directions of the six load cases, in the frame the contacts are given in."""
 
-CLOSURE_TOL = 1e-6
+CLOSURE_TOL = TOLERANCES.closure
 """Least internal-force margin (N per N of total normal force) that counts as closure."""
 
 _BLOCKS = 7  # six load cases and the force-closure test
-_RESIST_TOL = 1e-9  # t* below this (wrench per N of normal force): the load is not resisted
+# t* below this (wrench per N of normal force): the load is not resisted
+_RESIST_TOL = TOLERANCES.resist
 _MARGIN_CAP = 10.0  # bounds s when no contact limits it
 _ACCEPTED = {cp.OPTIMAL: "optimal", cp.OPTIMAL_INACCURATE: "optimal_inaccurate"}
 _FAILED = {
@@ -273,7 +275,7 @@ def _components(torsion: bool) -> int:
 
 
 def load_wrenches(
-    mass_kg: float, safety: float, acceleration=None, gravity: float = 9.81
+    mass_kg: float, safety: float, acceleration=None, gravity: float = GRAVITY
 ) -> np.ndarray:
     """Return the six load wrenches ``(6, 6)`` (one per column), forces in N, no moment.
 
@@ -382,7 +384,7 @@ class HoldingCheck:
         *,
         safety: float = 2.0,
         acceleration=None,
-        gravity: float = 9.81,
+        gravity: float = GRAVITY,
     ) -> HoldResult:
         """Decide whether a grasp holds the part against its load cases.
 
@@ -470,7 +472,7 @@ class HoldingCheck:
         columns.append(basis[contacts.torsional_mu > 0, 3])
         grasp_map = np.concatenate(columns).T
         singular = np.linalg.svd(grasp_map, compute_uv=False)
-        return int(np.sum(singular > 1e-9 * singular[0]))
+        return int(np.sum(singular > TOLERANCES.rank * singular[0]))
 
     def _set_parameters(self, contacts, basis, loads, magnitude) -> None:
         program, m, slots, k = self.program, contacts.count, self.max_contacts, _BLOCKS

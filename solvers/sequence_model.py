@@ -28,6 +28,7 @@ from ortools.sat.python import cp_model
 from fingerplan.geometry.checks import RULES, TOL
 from fingerplan.geometry.kinematics import ModuleTables, forward_kinematics, module_tables
 from fingerplan.model import CatalogError, Gripper, Kit, SequenceSet
+from fingerplan.model.constants import TOLERANCES
 
 __all__ = [
     "LENGTH_UNITS_PER_MM",
@@ -51,7 +52,7 @@ without probing and inprocessing the first solution takes about 0.1. Set them wi
 ``setattr(solver.parameters, key, value)``.
 """
 
-_ON_LATTICE = 1e-6
+_ON_LATTICE = TOLERANCES.lattice
 """Largest distance, in length units, of a scaled value from an integer that counts as on it."""
 
 _AXES = "xyz"
