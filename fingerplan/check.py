@@ -11,27 +11,78 @@ What is checked:
   ``part_to_gripper`` carries into the gripper frame, facing each other along x; the grasp
   normals point along the jaw axis; nothing passes the table; and, when the part file can
   be read, the part rests on the table, stays clear of the housing and no module box enters
-  it at the grasp or along the motion (sampled with trimesh, independently of FCL).
+  it at the grasp or along the motion (sampled with trimesh, independently of FCL);
+* every status and reason code is one of the table in :mod:`fingerplan.codes`.
+
+Optional results (a simulation verdict per part, inserts per configuration, stock and cost
+per plan) are checked by the functions registered for their plan.json key in
+:data:`PART_CHECKS`, :data:`CONFIGURATION_CHECKS` and :data:`PLAN_CHECKS`; each runs only
+where its key is present, so plans written before the result existed still check.
 """
 
 from __future__ import annotations
 
 import json
 from collections import Counter
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from fingerplan.codes import PartStatus, PlanStatus, check_reasons, known
 from fingerplan.model import CatalogError, Configuration, FingerplanError, load_gripper, load_kit
 from fingerplan.model.constants import TOLERANCES
 
-__all__ = ["check_plan"]
+__all__ = ["check_plan", "CheckContext", "PART_CHECKS", "CONFIGURATION_CHECKS", "PLAN_CHECKS"]
 
 TOL = TOLERANCES.check_position
 """Tolerance on positions, mm (plan.json rounds to 1e-6)."""
 
 ANGLE_TOL_DEG = TOLERANCES.check_angle_deg
 """Tolerance on the grasp normals' alignment with the jaw axis (the grasp search uses 2)."""
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class CheckContext:
+    """What a registered check may use besides its own JSON entry.
+
+    Attributes
+    ----------
+    plan : dict
+        The whole plan.json.
+    kit, gripper
+        Loaded from the plan's files or names.
+    meshes : dict or None
+        Part meshes given to :func:`check_plan`.
+    """
+
+    plan: dict
+    kit: Any
+    gripper: Any
+    meshes: dict | None
+
+
+Check = Callable[[dict, CheckContext], list]
+"""``check(entry, context) -> problems``; the entry holds the registered key."""
+
+PART_CHECKS: dict[str, Check] = {}
+"""plan.json key of an optional per-part result -> its check (run when the key is there)."""
+
+CONFIGURATION_CHECKS: dict[str, Check] = {}
+"""plan.json key of an optional per-configuration result -> its check."""
+
+PLAN_CHECKS: dict[str, Check] = {}
+"""plan.json key of an optional per-plan result -> its check (given the whole plan)."""
+
+
+def _registered(registry: dict, entry: dict, context: CheckContext, where: str) -> list:
+    problems = []
+    for key, check in registry.items():
+        if key in entry:
+            problems += [f"{where}: {p}" for p in check(entry, context)]
+    return problems
 
 
 def _load(plan):
@@ -80,9 +131,14 @@ def check_plan(plan, meshes=None, sample: int = 6) -> list:
     except FingerplanError as error:
         return [str(error)]
     settings = data["settings"]
+    context = CheckContext(data, kit, gripper, meshes)
+    if not known(PlanStatus, data.get("status")):
+        problems.append(f"unknown plan status {data.get('status')!r}")
     configs = {c["id"]: c for c in data["configurations"]}
     broken = _check_configurations(kit, configs)
     problems += broken
+    for c in data["configurations"]:
+        problems += _registered(CONFIGURATION_CHECKS, c, context, f"configuration {c['id']}")
     names = [p["name"] for p in data["parts"]]
     served = Counter()
     for c in configs.values():
@@ -92,7 +148,9 @@ def check_plan(plan, meshes=None, sample: int = 6) -> list:
     for part in data["parts"]:
         where = f"part {part['name']}"
         status = part.get("status")
-        if status == "gripped":
+        problems += check_reasons(part.get("reasons", {}), where)
+        problems += _registered(PART_CHECKS, part, context, where)
+        if status == PartStatus.GRIPPED:
             gripped += 1
             cid = part.get("configuration")
             if cid not in configs:
@@ -103,7 +161,7 @@ def check_plan(plan, meshes=None, sample: int = 6) -> list:
             if any(b.startswith(f"configuration {cid}:") for b in broken):
                 continue
             problems += _check_part(part, configs[cid], kit, gripper, settings, meshes, sample)
-        elif status in ("ungrippable", "failed"):
+        elif status in (PartStatus.UNGRIPPABLE, PartStatus.FAILED):
             if not part.get("reason"):
                 problems.append(f"{where}: {status} without a reason")
             if served[part["name"]]:
@@ -113,6 +171,7 @@ def check_plan(plan, meshes=None, sample: int = 6) -> list:
     unknown = set(served) - set(names)
     if unknown:
         problems.append(f"configurations list unknown parts {sorted(unknown)}")
+    problems += _registered(PLAN_CHECKS, data, context, "plan")
     objective = data["objective"]
     if objective.get("gripped") != gripped:
         problems.append(f"objective says {objective.get('gripped')} gripped, parts say {gripped}")

@@ -251,12 +251,13 @@ def cmd_grasps(args) -> int:
 
 
 def _grasps_dict(result, top) -> dict:
-    import numpy as np
+    from fingerplan.plan import grasp_json, rounded
+    from fingerplan.results import PlacedGrasp
 
     out = {
         "part": result.name,
         "file": result.source,
-        "status": result.status,
+        "status": str(result.status),
         "reason": result.reason,
         "warnings": list(result.warnings),
         "repairs": list(result.repairs),
@@ -264,44 +265,20 @@ def _grasps_dict(result, top) -> dict:
     if result.pose is None:
         return out
     pose = result.pose
-    back = pose.rest_to_part
-    rot, move = back[:3, :3], back[:3, 3]
     out.update(
         mass=round(result.mass, 6),
-        center_of_mass=np.round(result.center_of_mass, 6).tolist(),
-        resting_pose=np.round(pose.part_to_rest, 9).tolist(),
+        center_of_mass=rounded(result.center_of_mass),
+        resting_pose=rounded(pose.part_to_rest, 9),
         tilt_angle_deg=round(pose.tilt_angle_deg, 4),
         torque_scale=round(result.torque_scale, 6),
         counts=dict(result.counts),
     )
     grasps = []
     for ranked in result.grasps[:top]:
-        g, q = ranked.grasp, ranked.quality
-        c = q.contacts
-        contacts = []
-        for i in range(len(c)):
-            item = {
-                "point": np.round(rot @ c.points[i] + move, 6).tolist(),
-                "normal": np.round(rot @ c.normals[i], 9).tolist(),
-                "mu": float(c.mu[i]),
-            }
-            if c.torsional_mu[i] > 0:
-                item["torsional_mu"] = float(c.torsional_mu[i])
-            contacts.append(item)
-        grasps.append(
-            {
-                "kind": g.kind,
-                "points": np.round(g.points @ rot.T + move, 6).tolist(),
-                "normals": np.round(g.normals @ rot.T, 9).tolist(),
-                "width": round(float(g.width), 6),
-                "contacts": contacts,
-                "torque_scale": round(result.torque_scale, 6),
-                "epsilon": {"lower": q.epsilon_lower, "upper": q.epsilon_upper},
-                "holds": q.holds,
-                "required_force": q.required_force if q.required_force < float("inf") else None,
-                "score": round(ranked.score, 9),
-            }
+        placed = PlacedGrasp.of(
+            ranked.grasp, ranked.quality, pose.rest_to_part, result.torque_scale
         )
+        grasps.append({**grasp_json(placed), "score": round(ranked.score, 9)})
     out["grasps"] = grasps
     return out
 
@@ -348,7 +325,7 @@ def cmd_plan(args) -> int:
 
     settings = _settings(args)
     with (
-        stopping_on_sigint(),
+        stopping_on_sigint() as stop,
         _Progress(not _quiet(args), len(args.parts), "preparing parts") as bar,
     ):
         plan = plan_family(
@@ -360,6 +337,7 @@ def cmd_plan(args) -> int:
             progress=bar.advance,
             solver_progress=bar.solver,
             model=args.model,
+            stop=stop,
         )
     if args.json:
         from fingerplan.outputs import atomic_write
@@ -379,7 +357,7 @@ def cmd_plan(args) -> int:
     if plan.interrupted and args.json != "-":
         sys.stderr.write(
             "fingerplan: stopped early: the plan written is the best found so far "
-            f"(gap {plan.objective.get('gap', 0):.4f})\n"
+            f"(gap {plan.objective.gap:.4f})\n"
         )
     missed = [p for p in plan.parts if p.status != "gripped"]
     unfinished = plan.interrupted or plan.status not in ("OPTIMAL", "EMPTY")
@@ -577,30 +555,30 @@ def cmd_demo(args) -> int:
     from fingerplan.geometry.spectrum import write_spectrum
     from fingerplan.model.catalog import DEMO_GRIPPERS
     from fingerplan.outputs import write_outputs
-    from fingerplan.stop import STOP, stopping_on_sigint
+    from fingerplan.stop import stopping_on_sigint
 
     out = Path(args.out)
     files = write_spectrum(out / "spectrum")
     settings = _settings(args)
     plans = []
-    for gripper in DEMO_GRIPPERS:
-        if STOP.requested:
-            break
-        with (
-            stopping_on_sigint(),
-            _Progress(not _quiet(args), len(files), f"{gripper}: preparing parts") as bar,
-        ):
-            plans.append(
-                plan_family(
-                    files,
-                    gripper,
-                    args.kit,
-                    settings,
-                    executor=args.executor,
-                    progress=bar.advance,
-                    solver_progress=bar.solver,
+    with stopping_on_sigint() as stop:
+        for gripper in DEMO_GRIPPERS:
+            if stop.requested:
+                break
+            label = f"{gripper}: preparing parts"
+            with _Progress(not _quiet(args), len(files), label) as bar:
+                plans.append(
+                    plan_family(
+                        files,
+                        gripper,
+                        args.kit,
+                        settings,
+                        executor=args.executor,
+                        progress=bar.advance,
+                        solver_progress=bar.solver,
+                        stop=stop,
+                    )
                 )
-            )
     written = write_outputs(
         plans,
         out,

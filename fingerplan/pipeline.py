@@ -3,11 +3,13 @@
 Everything here works on one part and returns picklable records (arrays, shapely
 geometries, frozen dataclasses), so it can run in worker processes or on a Dask cluster;
 meshes travel as file bytes. The expensive collision sweeps are not run here: they are asked
-for lazily, by :class:`CollisionOracle`, only for what the optimiser proposes.
+for lazily, by the verifiers of :mod:`fingerplan.verify`, only for what the optimiser
+proposes.
 """
 
 from __future__ import annotations
 
+import functools
 import logging
 import time
 from dataclasses import dataclass, field
@@ -32,7 +34,10 @@ __all__ = [
     "Candidates",
     "grasp_stage",
     "candidate_stage",
-    "CollisionOracle",
+    "part_stage",
+    "part_stage_for",
+    "place",
+    "variant_frame",
     "width_range",
     "as_task",
 ]
@@ -372,7 +377,8 @@ def slid_grasp(grasp: Grasp, slide: float) -> Grasp | None:
     return clip_at(grasp, np.asarray(grasp.pad_center) + np.array([0.0, slide]))
 
 
-def _place(chains, frame, gripper, settings, collide=False) -> Placement:
+def place(chains, frame, gripper, settings, collide=False) -> Placement:
+    """Place a grasp frame against chains with the run's margins (``collide``: sweep FCL)."""
     return place_part(
         chains,
         frame,
@@ -396,7 +402,8 @@ def candidate_stage(
     """Apply the cheap object-dependent rules to every grasp of a part and every chain.
 
     A configuration whose fingertip reaches further than the grasp's pad allows makes the
-    part slide up the pad (DESIGN step 6): the grasp is clipped at the higher pad position
+    part slide up the pad until the fingertip clears the table (the object-dependent
+    checks, README "How it plans" step 6): the grasp is clipped at the higher pad position
     (a *variant*), its quality checked again, and the configuration placed against it.
 
     Parameters
@@ -431,7 +438,7 @@ def candidate_stage(
             com,
             grasps.mass,
         )
-        placed = _place(chains, first, gripper, settings)
+        placed = place(chains, first, gripper, settings)
         reason = placed.reason.copy()
         slides = np.where(reason == 0, np.round(placed.slide, 6), -1.0)
         for slide in np.unique(slides[slides >= 0]):
@@ -451,7 +458,7 @@ def candidate_stage(
                     reason[rows] = _TABLE
                     continue
                 variant = GraspVariant(g, float(slide), moved, quality)
-                here = _place(
+                here = place(
                     chains.subset(rows), variant_frame(grasps, variant), gripper, settings
                 )
                 reason[rows] = here.reason
@@ -507,58 +514,28 @@ def candidate_stage(
     )
 
 
-class CollisionOracle:
-    """Lazy, cached FCL verdicts of (part, grasp, configuration) triples.
+def part_stage(task, gripper, pad_size, widths, chains, ranges, settings):
+    """Run the whole per-part stage; a module-level function, so it pickles for workers.
 
-    Parameters
-    ----------
-    parts : list of PartGrasps
-    candidates : list of Candidates (None for parts without grasps)
-    chains : Chains
-    gripper : Gripper
-    settings : Settings
+    Returns
+    -------
+    (PartGrasps, Candidates or None)
+        No candidates for a part without grasps.
     """
+    grasps = grasp_stage(task, gripper, pad_size, widths, settings)
+    if grasps.status != "ok":
+        return grasps, None
+    return grasps, candidate_stage(grasps, chains, gripper, ranges, settings)
 
-    def __init__(self, parts, candidates, chains: Chains, gripper: Gripper, settings: Settings):
-        self.parts = parts
-        self.candidates = candidates
-        self.chains = chains
-        self.gripper = gripper
-        self.settings = settings
-        self._frames = {}
-        self.cache = {}
-        self.seconds = 0.0
 
-    def frame(self, part: int, variant: int) -> GraspFrame:
-        """Return the grasp frame of a part's grasp variant (built once)."""
-        key = (part, variant)
-        if key not in self._frames:
-            stage = self.parts[part]
-            self._frames[key] = variant_frame(stage, self.candidates[part].variants[variant])
-        return self._frames[key]
-
-    def check(self, part: int, grasp: int, configs) -> np.ndarray:
-        """Return whether each configuration's whole motion is collision-free, (k,) bool.
-
-        ``grasp`` is the index of a grasp variant of the part.
-        """
-        configs = np.asarray(configs, dtype=np.int64)
-        todo = [c for c in configs.tolist() if (part, grasp, c) not in self.cache]
-        if todo:
-            start = time.perf_counter()
-            placed = _place(
-                self.chains.subset(np.array(todo)),
-                self.frame(part, grasp),
-                self.gripper,
-                self.settings,
-                collide=True,
-            )
-            for c, reason, module in zip(todo, placed.reason, placed.module, strict=True):
-                self.cache[(part, grasp, c)] = (int(reason), int(module))
-            self.seconds += time.perf_counter() - start
-        return np.array([self.cache[(part, grasp, c)][0] == 0 for c in configs.tolist()])
-
-    def reason(self, part: int, grasp: int, config: int) -> str:
-        """Return the rule a checked triple broke, or ``""``."""
-        code, _ = self.cache[(part, grasp, config)]
-        return "" if code == 0 else PLACEMENT_RULES[code - 1]
+def part_stage_for(gripper, kit, chains, settings):
+    """Return :func:`part_stage` bound to a gripper, kit and its valid chains, for workers."""
+    return functools.partial(
+        part_stage,
+        gripper=gripper,
+        pad_size=kit.tip.pad_size,
+        widths=width_range(chains, gripper),
+        chains=chains,
+        ranges=ScoreRanges.of(gripper, kit),
+        settings=settings,
+    )

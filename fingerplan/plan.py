@@ -1,27 +1,65 @@
-"""Family plans: the record a planning run returns, and ``plan.json``, which anyone can re-check.
+"""``plan.json``: the one place where a plan's records become JSON, and anyone can re-check it.
 
 ``plan.json`` carries, per part, its status and reason, its configuration, the grasp (points,
 normals, width, contacts, epsilon bracket) in the file's own coordinates, the transform
 ``part_to_gripper`` from the file (mm) to the gripper frame G at the grasp, the jaw position,
 the table plane, the pads and every module box of both fingers in G; per configuration its
 module sequence and the parts it serves; and the optimiser's status, bound and timings.
+
+Numbers are rounded here and only here: lengths, transforms and utilities to 6 decimals,
+the epsilon bracket to 9 (see :meth:`~fingerplan.quality.GraspQuality.to_dict`). The grasp
+serialiser :func:`grasp_json` is also what ``fingerplan grasps --json`` prints.
+
+Optional results. A later step adds a result to a part, a configuration or the plan as one
+field of its record (default ``None``) and one serialiser in :data:`PART_RESULTS`,
+:data:`CONFIGURATION_RESULTS` or :data:`PLAN_RESULTS`: it is called only when the field is
+set and returns the JSON fields to add, so a plan without the result is written byte for
+byte as before. Its check goes into :mod:`fingerplan.check` the same way.
 """
 
 from __future__ import annotations
 
-import copy
-import html
 import json
-from dataclasses import dataclass, field
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
 from fingerplan import __version__
-from fingerplan.geometry.kinematics import Chains, finger_boxes
-from fingerplan.model import Configuration, Gripper, Kit, Settings
-from fingerplan.model.utility import CRITERIA
+from fingerplan.geometry.kinematics import Chains
+from fingerplan.results import (
+    Grip,
+    Objective,
+    ParetoPoint,
+    PartOutcome,
+    PlacedGrasp,
+    Plan,
+    PlannedConfiguration,
+    SequenceModelReport,
+    SolverReport,
+    StageReport,
+    UtilityScores,
+)
 
-__all__ = ["SCHEMA", "PartOutcome", "PlannedConfiguration", "Plan", "plan_json"]
+__all__ = [
+    "SCHEMA",
+    "FRAMES",
+    "PART_RESULTS",
+    "CONFIGURATION_RESULTS",
+    "PLAN_RESULTS",
+    "PartOutcome",
+    "PlannedConfiguration",
+    "Plan",
+    "rounded",
+    "plan_json",
+    "plan_dict",
+    "part_json",
+    "grip_json",
+    "grasp_json",
+    "configuration_json",
+    "utility_dict",
+    "record_json",
+]
 
 SCHEMA = 1
 
@@ -34,55 +72,14 @@ FRAMES = {
     "rest": "the part resting on its support face: table at z = 0, +z up",
 }
 
+DIGITS = 6
+"""Decimals of every length, transform and utility in plan.json."""
 
-def rounded(value, digits=6):
+
+def rounded(value, digits: int = DIGITS):
     """Return numbers (any shape) rounded for plan.json, as lists without negative zeros."""
     array = np.round(np.asarray(value, dtype=float), digits) + 0.0  # no negative zeros
     return array.tolist()
-
-
-@dataclass(frozen=True, eq=False, slots=True)
-class PartOutcome:
-    """What the plan does with one part.
-
-    Attributes
-    ----------
-    name, source : str
-    status : str
-        ``"gripped"``, ``"ungrippable"`` (loaded, but no configuration grips it) or
-        ``"failed"`` (the input could not be used).
-    reason : str
-        Why it is not gripped, in words.
-    reasons : dict
-        Refusals counted by rule (grasp search and configuration checks).
-    configuration : str or None
-        Id of the configuration that grips it.
-    data : dict
-        The JSON fields of a gripped part (grasp, transforms, pads, boxes, utility).
-    """
-
-    name: str
-    source: str
-    status: str
-    reason: str = ""
-    reasons: dict = field(default_factory=dict)
-    configuration: str | None = None
-    warnings: tuple = ()
-    data: dict = field(default_factory=dict)
-
-    def to_dict(self) -> dict:
-        """Return the part's entry of ``plan.json``."""
-        out = {
-            "name": self.name,
-            "file": self.source,
-            "status": self.status,
-            "reason": self.reason,
-            "reasons": dict(self.reasons),
-            "configuration": self.configuration,
-            "warnings": list(self.warnings),
-        }
-        out.update(copy.deepcopy(self.data))
-        return out
 
 
 def plan_json(data: dict) -> str:
@@ -90,235 +87,265 @@ def plan_json(data: dict) -> str:
     return json.dumps(data, indent=1, sort_keys=True) + "\n"
 
 
-@dataclass(frozen=True, eq=False, slots=True)
-class PlannedConfiguration:
-    """One configuration of the plan and the parts it serves."""
+# -- grasps -----------------------------------------------------------------------------------
 
-    id: str
-    configuration: Configuration
-    chain: int
-    parts: tuple
-    changes_from_previous: int | None
 
-    def to_dict(self, chains: Chains) -> dict:
-        """Return the configuration's entry of ``plan.json``."""
-        pad = chains.pad_center[self.chain]
-        return {
-            "id": self.id,
-            "right": list(self.configuration.right_modules),
-            "left": list(self.configuration.left_modules),
-            "modules": len(self.configuration.right_modules),
-            "pad_offset": rounded(pad),
-            "parts": list(self.parts),
-            "changes_from_previous": self.changes_from_previous,
+def grasp_json(grasp: PlacedGrasp) -> dict:
+    """Return a grasp as plan.json holds it (and ``fingerplan grasps --json`` prints it)."""
+    contacts = grasp.contacts
+    items = []
+    for i in range(len(contacts)):
+        item: dict[str, Any] = {
+            "point": rounded(contacts.points[i]),
+            "normal": rounded(contacts.normals[i]),
+            "mu": float(contacts.mu[i]),
         }
-
-
-@dataclass(frozen=True, eq=False, slots=True)
-class Plan:
-    """A family plan: configurations, what each part uses, and how it was found.
-
-    Attributes
-    ----------
-    kit, gripper, settings
-    chains : Chains
-        The configurations valid for the gripper (the plan's configurations index them).
-    configurations : tuple of PlannedConfiguration
-        In setup order.
-    parts : tuple of PartOutcome
-        In input order.
-    status : str
-        The optimiser's status (see :class:`~fingerplan.solvers.cover.CoverResult`).
-    objective : dict
-        gripped, configurations, utility, module changes, bound, gap.
-    solver : dict
-        Stages, oracle calls and cuts.
-    pareto : list of dict
-    timings : dict
-        Seconds per step.
-    interrupted : bool
-        True when the run was stopped early and this is the best plan found so far.
-    scenes : dict
-        Data to draw each configuration (see :meth:`scene`).
-    """
-
-    kit: Kit
-    gripper: Gripper
-    settings: Settings
-    chains: Chains
-    configurations: tuple
-    parts: tuple
-    status: str
-    objective: dict
-    solver: dict
-    pareto: list
-    timings: dict
-    interrupted: bool = False
-    scenes: dict = field(default_factory=dict)
-
-    @property
-    def gripped(self) -> int:
-        """Number of parts gripped."""
-        return sum(p.status == "gripped" for p in self.parts)
-
-    def configuration(self, config_id: str) -> PlannedConfiguration:
-        """Return a configuration by id (``"K1"``...)."""
-        for c in self.configurations:
-            if c.id == config_id:
-                return c
-        known = ", ".join(c.id for c in self.configurations) or "none"
-        raise KeyError(f"no configuration {config_id!r}; the plan has {known}")
-
-    def to_dict(self, timings: bool = True) -> dict:
-        """Return the plan as the JSON-ready dict of ``plan.json``.
-
-        Parameters
-        ----------
-        timings : bool
-            Include wall times (leave out to compare plans byte for byte).
-        """
-        kit, g = self.kit, self.gripper
-        out = {
-            "fingerplan": __version__,
-            "schema": SCHEMA,
-            "units": {"length": "mm", "force": "N", "mass": "kg", "time": "s"},
-            "frames": FRAMES,
-            "kit": {
-                "name": kit.name,
-                "file": kit.path,
-                "counts": {n: int(c) for n, c in zip(kit.names, kit.counts, strict=True)},
-                "mirrors": {m.name: m.mirror for m in kit.modules},
-            },
-            "gripper": {
-                "name": g.name,
-                "file": g.path,
-                "stroke": g.stroke,
-                "jaw_closed_x": g.jaw_closed_x,
-                "force_max": g.force_max,
-                "max_finger_length": g.max_finger_length,
-                "projection": {"a": g.projection_a, "b": g.projection_b},
-                "housing": rounded(g.housing),
-                "assumed": list(g.assumed),
-            },
-            "settings": self.settings.to_dict(),
-            "status": self.status,
-            "interrupted": self.interrupted,
-            "objective": self.objective,
-            "solver": self.solver if timings else _without_seconds(self.solver),
-            "pareto": self.pareto,
-            "configurations": [c.to_dict(self.chains) for c in self.configurations],
-            "parts": [p.to_dict() for p in self.parts],
-        }
-        if timings:
-            out["timings"] = {k: round(float(v), 4) for k, v in self.timings.items()}
-        return out
-
-    def to_json(self, timings: bool = True) -> str:
-        """Return ``plan.json`` as text (sorted keys, stable across runs)."""
-        return plan_json(self.to_dict(timings))
-
-    def summary(self) -> dict:
-        """Return the counts of a one-line summary."""
-        return {
-            "parts": len(self.parts),
-            "gripped": self.gripped,
-            "configurations": len(self.configurations),
-            "utility": self.objective.get("utility"),
-            "status": self.status,
-        }
-
-    def scene(self, config_id: str | None = None, part: str | None = None):
-        """Return a trimesh Scene of a configuration gripping one of its parts.
-
-        Parameters
-        ----------
-        config_id : str, optional
-            Default: the first configuration.
-        part : str, optional
-            Name of a part it serves; default: the largest.
-        """
-        from fingerplan.geometry.scene import configuration_scene
-
-        if not self.configurations:
-            raise KeyError("the plan has no configuration")
-        config = self.configuration(config_id or self.configurations[0].id)
-        names = list(config.parts)
-        if part is not None and part not in names:
-            raise KeyError(f"{config.id} does not grip {part!r}; it grips {', '.join(names)}")
-        if part is None and names:
-            # The largest part it grips shows the configuration best.
-            def size(n):
-                view = self.scenes.get(n)
-                return 0.0 if view is None else float(np.ptp(view["vertices"], axis=0).max())
-
-            part = max(names, key=size)
-        view = self.scenes.get(part)
-        one = self.chains.subset([config.chain])
-        jaw = view["jaw_x"] if view else self.gripper.jaw_open_x
-        right = finger_boxes(one, jaw)[0]
-        left = finger_boxes(one, jaw, "left")[0]
-        labels = [*config.configuration.right_modules, *[""] * len(right)]
-        return configuration_scene(
-            right,
-            left,
-            int(one.tip_slot[0]),
-            self.gripper.housing,
-            None if view is None else view["vertices"],
-            None if view is None else view["faces"],
-            None if view is None else view["table_z"],
-            labels=labels,
-        )
-
-    def _repr_html_(self) -> str:
-        rows = []
-        for c in self.configurations:
-            rows.append(
-                f"<tr><td>{html.escape(c.id)}</td><td><code>"
-                f"{html.escape(c.configuration.label)}</code></td>"
-                f"<td>{html.escape(', '.join(c.parts))}</td></tr>"
-            )
-        missed = [p for p in self.parts if p.status != "gripped"]
-        for p in missed:
-            rows.append(
-                f"<tr><td>&ndash;</td><td><i>{html.escape(p.status)}</i></td>"
-                f"<td>{html.escape(p.name)}: {html.escape(p.reason)}</td></tr>"
-            )
-        s = self.summary()
-        head = (
-            f"<p><b>fingerplan plan</b>: {s['gripped']}/{s['parts']} parts gripped with "
-            f"{s['configurations']} configuration(s) on {html.escape(self.gripper.name)} "
-            f"(kit {html.escape(self.kit.name)}), total utility {s['utility']}, "
-            f"{html.escape(s['status'])}</p>"
-        )
-        return (
-            head
-            + "<table><thead><tr><th>id</th><th>right finger</th><th>parts</th></tr></thead>"
-            + "<tbody>"
-            + "".join(rows)
-            + "</tbody></table>"
-        )
-
-    def __repr__(self) -> str:
-        s = self.summary()
-        return (
-            f"Plan({s['gripped']}/{s['parts']} parts gripped, {s['configurations']} "
-            f"configurations, utility {s['utility']}, {s['status']})"
-        )
-
-
-def _without_seconds(solver: dict) -> dict:
-    out = dict(solver)
-    out["stages"] = [
-        {k: v for k, v in stage.items() if k != "seconds"} for stage in solver.get("stages", [])
-    ]
-    out.pop("seconds", None)
-    return out
+        if contacts.torsional_mu[i] > 0:
+            item["torsional_mu"] = float(contacts.torsional_mu[i])
+        items.append(item)
+    return {
+        "kind": grasp.kind,
+        "points": rounded(grasp.points),
+        "normals": rounded(grasp.normals),
+        "width": round(grasp.width, DIGITS),
+        "slide": round(grasp.slide, DIGITS),
+        "contacts": items,
+        "torque_scale": round(grasp.torque_scale, DIGITS),
+        **grasp.quality.to_dict(),
+    }
 
 
 def utility_dict(scores, weights) -> dict:
     """Return the scores of one part in one configuration and their weighted total."""
-    scores = [int(v) for v in scores]
+    return _utility_json(UtilityScores.of(scores, weights))
+
+
+def _utility_json(utility: UtilityScores) -> dict:
+    return {"scores": dict(utility.scores), "total": round(utility.total, DIGITS)}
+
+
+# -- parts ------------------------------------------------------------------------------------
+
+
+def grip_json(grip: Grip) -> dict:
+    """Return the plan.json fields of a gripped part: grasp, transforms, pads, boxes, utility."""
     return {
-        "scores": dict(zip(CRITERIA, scores, strict=True)),
-        "total": round(float(weights.total(np.array(scores))), 6),
+        "mass": grip.mass,
+        "center_of_mass": rounded(grip.center_of_mass),
+        "pose": rounded(grip.pose),
+        "grasp": grasp_json(grip.grasp),
+        "part_to_gripper": rounded(grip.part_to_gripper),
+        "jaw_x": round(grip.jaw_x, DIGITS),
+        "pre_grasp_jaw_x": round(grip.pre_grasp_jaw_x, DIGITS),
+        "table_z": round(grip.table_z, DIGITS),
+        "pads": [
+            {"finger": p.finger, "center": rounded(p.center), "normal": [int(v) for v in p.normal]}
+            for p in grip.pads
+        ],
+        "boxes": {
+            "right": [{"module": b.module, "box": rounded(b.box)} for b in grip.right],
+            "left": [{"module": b.module, "box": rounded(b.box)} for b in grip.left],
+        },
+        "utility": _utility_json(grip.utility),
     }
+
+
+PART_RESULTS: dict[str, Callable[[Any], dict]] = {"grip": grip_json}
+"""Optional per-part results: :class:`PartOutcome` field -> the plan.json fields it adds.
+
+Called only when the field is not None. The grip of a gripped part is written at the top
+level of the part's entry (schema 1); a new result adds its own key, e.g.
+``"simulation": lambda verdict: {"simulation": simulation_json(verdict)}``.
+"""
+
+
+def part_json(part: PartOutcome) -> dict:
+    """Return a part's entry of ``plan.json``."""
+    out = {
+        "name": part.name,
+        "file": part.source,
+        "status": str(part.status),
+        "reason": part.reason,
+        "reasons": _plain(part.reasons),
+        "configuration": part.configuration,
+        "warnings": list(part.warnings),
+    }
+    for name, serialise in PART_RESULTS.items():
+        value = getattr(part, name, None)
+        if value is not None:
+            out.update(serialise(value))
+    return out
+
+
+def _plain(reasons) -> dict:
+    """Copy the nested reason counts as plain dicts."""
+    return {k: (dict(v) if isinstance(v, dict) else v) for k, v in reasons.items()}
+
+
+# -- configurations, objective, solver --------------------------------------------------------
+
+
+CONFIGURATION_RESULTS: dict[str, Callable[[Any], dict]] = {}
+"""Optional per-configuration results (inserts, setup times): field -> plan.json fields."""
+
+
+def configuration_json(config: PlannedConfiguration, chains: Chains | None = None) -> dict:
+    """Return a configuration's entry of ``plan.json``."""
+    pad = config.pad_offset
+    if pad is None:
+        if chains is None:
+            raise ValueError("a configuration without its pad offset needs the plan's chains")
+        pad = chains.pad_center[config.chain]
+    out = {
+        "id": config.id,
+        "right": list(config.configuration.right_modules),
+        "left": list(config.configuration.left_modules),
+        "modules": len(config.configuration.right_modules),
+        "pad_offset": rounded(pad),
+        "parts": list(config.parts),
+        "changes_from_previous": config.changes_from_previous,
+    }
+    for name, serialise in CONFIGURATION_RESULTS.items():
+        value = getattr(config, name, None)
+        if value is not None:
+            out.update(serialise(value))
+    return out
+
+
+def _objective_json(o: Objective) -> dict:
+    return {
+        "gripped": o.gripped,
+        "configurations": o.configurations,
+        "utility": round(o.utility, DIGITS),
+        "mean_utility": None if o.mean_utility is None else round(o.mean_utility, DIGITS),
+        "module_changes": o.module_changes,
+        "bound": round(o.bound, DIGITS),
+        "gap": round(o.gap, DIGITS),
+    }
+
+
+def _stage_json(stage: StageReport, seconds: bool) -> dict:
+    out = {
+        "stage": stage.stage,
+        "status": str(stage.status),
+        "objective": stage.objective,
+        "bound": stage.bound,
+        "iterations": stage.iterations,
+        **stage.extra,
+    }
+    if seconds:
+        out["seconds"] = stage.seconds
+    return out
+
+
+def _sequence_model_json(report: SequenceModelReport) -> dict:
+    return {
+        "status": None if report.status is None else str(report.status),
+        "slots": report.slots,
+        "greedy_configurations": report.greedy_configurations,
+        "iterations": report.iterations,
+        "cuts": report.cuts,
+        "oracle_calls": report.oracle_calls,
+        "utility": None if report.utility is None else round(report.utility, DIGITS),
+        "bound": None if report.bound is None else round(report.bound, DIGITS),
+        "variables": report.variables,
+        "constraints": report.constraints,
+        "pool": report.pool,
+    }
+
+
+def _solver_json(solver: SolverReport, seconds: bool) -> dict:
+    out: dict[str, Any] = {
+        "stages": [_stage_json(s, seconds) for s in solver.stages],
+        "oracle_calls": solver.oracle_calls,
+        "cuts": solver.cuts,
+        "candidates": solver.candidates,
+        "sequences": solver.sequences,
+    }
+    if solver.sequence_model is not None:
+        out["model"] = solver.model
+        out["sequence_model"] = _sequence_model_json(solver.sequence_model)
+    return out
+
+
+def _pareto_json(point: ParetoPoint) -> dict:
+    out: dict[str, Any] = {"configurations": point.configurations}
+    for key in ("used", "gripped", "utility"):
+        value = getattr(point, key)
+        if value is not None:
+            out[key] = value
+    out["status"] = str(point.status)
+    out.update(point.extra)
+    return out
+
+
+def record_json(record) -> dict:
+    """Return the plan.json form of an objective, solver report, stage or Pareto point."""
+    if isinstance(record, Objective):
+        return _objective_json(record)
+    if isinstance(record, SolverReport):
+        return _solver_json(record, seconds=True)
+    if isinstance(record, StageReport):
+        return _stage_json(record, seconds=True)
+    if isinstance(record, SequenceModelReport):
+        return _sequence_model_json(record)
+    if isinstance(record, ParetoPoint):
+        return _pareto_json(record)
+    raise TypeError(f"no plan.json form for {type(record).__name__}")
+
+
+# -- the plan ---------------------------------------------------------------------------------
+
+
+PLAN_RESULTS: dict[str, Callable[[Any], dict]] = {}
+"""Optional per-plan results (stock, cost): :class:`Plan` field -> plan.json fields."""
+
+
+def plan_dict(plan: Plan, timings: bool = True) -> dict:
+    """Return a plan as the JSON-ready dict of ``plan.json``.
+
+    Parameters
+    ----------
+    plan : Plan
+    timings : bool
+        Include wall times (leave out to compare plans byte for byte).
+    """
+    kit, g = plan.kit, plan.gripper
+    out: dict[str, Any] = {
+        "fingerplan": __version__,
+        "schema": SCHEMA,
+        "units": {"length": "mm", "force": "N", "mass": "kg", "time": "s"},
+        "frames": FRAMES,
+        "kit": {
+            "name": kit.name,
+            "file": kit.path,
+            "counts": {n: int(c) for n, c in zip(kit.names, kit.counts, strict=True)},
+            "mirrors": {m.name: m.mirror for m in kit.modules},
+        },
+        "gripper": {
+            "name": g.name,
+            "file": g.path,
+            "stroke": g.stroke,
+            "jaw_closed_x": g.jaw_closed_x,
+            "force_max": g.force_max,
+            "max_finger_length": g.max_finger_length,
+            "projection": {"a": g.projection_a, "b": g.projection_b},
+            "housing": rounded(g.housing),
+            "assumed": list(g.assumed),
+        },
+        "settings": plan.settings.to_dict(),
+        "status": str(plan.status),
+        "interrupted": plan.interrupted,
+        "objective": _objective_json(plan.objective),
+        "solver": _solver_json(plan.solver, seconds=timings),
+        "pareto": [_pareto_json(p) for p in plan.pareto],
+        "configurations": [configuration_json(c, plan.chains) for c in plan.configurations],
+        "parts": [part_json(p) for p in plan.parts],
+    }
+    if timings:
+        out["timings"] = {k: round(float(v), 4) for k, v in plan.timings.items()}
+    for name, serialise in PLAN_RESULTS.items():
+        value = getattr(plan, name, None)
+        if value is not None:
+            out.update(serialise(value))
+    return out

@@ -1,9 +1,9 @@
-"""Stop a run early and cleanly when Ctrl-C (SIGINT) is pressed.
+"""Stop a run early and cleanly: a :class:`StopRequest` passed to the planner as ``stop``.
 
-The first Ctrl-C asks the current step to finish with what it has, so a family plan can
-still be written, marked as the best found so far.
-
-A second Ctrl-C stops at once (KeyboardInterrupt).
+The command line makes one per run with :func:`stopping_on_sigint`: the first Ctrl-C asks
+the current step to finish with what it has, so a family plan can still be written, marked
+as the best found so far; a second Ctrl-C stops at once (KeyboardInterrupt). A program
+calls :meth:`StopRequest.request` from any thread.
 """
 
 from __future__ import annotations
@@ -12,11 +12,11 @@ import signal
 import threading
 from contextlib import contextmanager
 
-__all__ = ["STOP", "StopRequest", "stopping_on_sigint"]
+__all__ = ["StopRequest", "stopping_on_sigint"]
 
 
 class StopRequest:
-    """A process-wide request to stop, and the solvers to tell about it."""
+    """A request to stop a run, and the solvers to tell about it when it comes."""
 
     def __init__(self):
         self._event = threading.Event()
@@ -53,24 +53,25 @@ class StopRequest:
                 self._solvers.discard(solver)
 
 
-STOP = StopRequest()
-
-
 @contextmanager
 def stopping_on_sigint():
-    """Turn the first Ctrl-C into a stop request; a second one interrupts at once."""
+    """Yield a new :class:`StopRequest` that the first Ctrl-C requests; a second interrupts.
+
+    Outside the main thread no signal can be caught: the request is yielded all the same
+    (a caller may still request it).
+    """
+    stop = StopRequest()
     if threading.current_thread() is not threading.main_thread():
-        yield STOP
+        yield stop
         return
 
     def handler(signum, frame):
-        if STOP.requested:
+        if stop.requested:
             raise KeyboardInterrupt
-        STOP.request()
+        stop.request()
 
     previous = signal.signal(signal.SIGINT, handler)
-    STOP.clear()
     try:
-        yield STOP
+        yield stop
     finally:
         signal.signal(signal.SIGINT, previous)

@@ -8,21 +8,23 @@ the base kit, and ranks candidate changes by what they add.
 from __future__ import annotations
 
 import functools
+import logging
 import math
 import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from fingerplan.configurations import configurations
 from fingerplan.executors import make_executor
-from fingerplan.family import choose_model, cover_plan, plan_with_sequence_model
 from fingerplan.model import InputError, Kit, Module, Settings, load_gripper, load_kit
 from fingerplan.model.sequences import count_sequences
-from fingerplan.model.utility import ScoreRanges
-from fingerplan.pipeline import PartGrasps, as_task, candidate_stage, grasp_stage, width_range
+from fingerplan.pipeline import as_task
+from fingerplan.planner import Cover, Prepared, Problem, candidates_for, plan, prepare
+from fingerplan.stop import StopRequest
 
 __all__ = ["KitChange", "apply_changes", "WhatIf", "what_if"]
+
+log = logging.getLogger(__name__)
 
 KINDS = ("add", "remove", "count", "length")
 
@@ -261,26 +263,21 @@ class WhatIf:
         }
 
 
-def _variant(kit, gripper) -> tuple:
-    """``(kit, valid chains, summary)`` of a kit variant: what its worker needs, and no more."""
-    config_set = configurations(kit, gripper)
-    summary = {
+def _variant(problem: Problem) -> dict:
+    """Summarise an enumerable kit variant: its sequences and those the gripper takes."""
+    config_set = problem.configurations
+    assert config_set is not None
+    return {
         "sequences": len(config_set.sequences),
         "valid": len(config_set.valid),
         "configurations_seconds": round(config_set.seconds, 4),
     }
-    return kit, config_set.valid, summary
 
 
-def _variant_stage(variant, stages, gripper, settings):
-    """Compute the candidates of one kit variant from :func:`_variant` (runs on a worker)."""
-    kit, chains, summary = variant
-    ranges = ScoreRanges.of(gripper, kit)
-    candidates = [
-        candidate_stage(s, chains, gripper, ranges, settings) if s.status == "ok" else None
-        for s in stages
-    ]
-    return chains, candidates, summary
+def _variant_stage(variant, stages, gripper, settings) -> tuple:
+    """Compute the candidates of one kit variant, ``(kit, valid chains)`` (runs on a worker)."""
+    kit, chains = variant
+    return candidates_for(stages, chains, gripper, kit, settings)
 
 
 def _summary(plan, extra) -> dict:
@@ -305,6 +302,7 @@ def what_if(
     candidates=None,
     executor: str = "local",
     keep_plans: bool = False,
+    stop: StopRequest | None = None,
 ) -> WhatIf:
     """Compare a kit with changed versions of it on a part family.
 
@@ -324,6 +322,8 @@ def what_if(
         Where variants (and the parts' grasp search) run.
     keep_plans : bool
         Keep every variant's full :class:`~fingerplan.plan.Plan`.
+    stop : StopRequest, optional
+        Once requested, each remaining solve stops with the best plan found so far.
 
     Returns
     -------
@@ -338,50 +338,41 @@ def what_if(
     groups += [[c] for c in (candidates or [])]
     kits = [base_kit] + [apply_changes(base_kit, g) for g in groups]
     labels = ["base"] + [" + ".join(KitChange.parse(c).label for c in g) for g in groups]
-    models = [choose_model(k, "auto") for k in kits]
+    problems = [Problem.build(gripper, k, settings) for k in kits]
     # The parts' grasps do not depend on the kit beyond its reach: find them once, for
     # the widest span any variant reaches (any width, if a variant is beyond enumeration).
-    enumerable = [
-        _variant(k, gripper) for k, how in zip(kits, models, strict=True) if how == "enumerate"
-    ]
-    if "sequence" in models:
-        widths = (0.0, math.inf)
-    else:
-        spans = [width_range(chains, gripper) for _, chains, _ in enumerable]
-        widths = (min(s[0] for s in spans), max(s[1] for s in spans))
+    spans = [p.widths() for p in problems]
+    widths = (min(s[0] for s in spans), max(s[1] for s in spans))
+    enumerable = [p for p in problems if p.path == "enumerate"]
     tasks = [as_task(item, i) for i, item in enumerate(parts)]
-    grasp_fn = functools.partial(
-        grasp_stage,
-        gripper=gripper,
-        pad_size=base_kit.tip.pad_size,
-        widths=widths,
-        settings=settings,
+    grasps = prepare(
+        problems[0], tasks, executor=executor, stop=stop, grasps_only=True, widths=widths
+    )
+    # Workers get each variant's kit and valid chains, not its whole enumeration.
+    stage_fn = functools.partial(
+        _variant_stage, stages=grasps.stages, gripper=gripper, settings=settings
     )
     with make_executor(executor) as ex:
-        outcomes = ex.map(grasp_fn, tasks)
-        stages = [
-            o.value if o.ok else PartGrasps(t.name, t.source, "failed", "task_failed", o.error)
-            for t, o in zip(tasks, outcomes, strict=True)
-        ]
-        variant_fn = functools.partial(
-            _variant_stage, stages=stages, gripper=gripper, settings=settings
-        )
-        prepared = iter(ex.map(variant_fn, enumerable))
+        prepared = iter(ex.map(stage_fn, [(p.kit, p.chains) for p in enumerable]))
     results = []
-    for k, label, how in zip(kits, labels, models, strict=True):
-        if how == "sequence":
+    for problem, label in zip(problems, labels, strict=True):
+        if problem.path == "sequence":
             # Beyond enumeration: the sequence model decides the configurations.
-            plan = plan_with_sequence_model(stages, k, gripper, settings)
-            extra = {"sequences": count_sequences(k), "valid": None, "model": "sequence"}
+            extra = {"sequences": count_sequences(problem.kit), "valid": None}
+            ready = grasps
         else:
             outcome = next(prepared)
             if not outcome.ok:
+                log.debug("kit variant %s failed:\n%s", label, outcome.error)
                 first = outcome.error.splitlines()[0]
                 raise InputError(f"planning the variant failed: {first}", label)
-            chains, cands, extra = outcome.value
-            plan = cover_plan(stages, cands, chains, k, gripper, settings, pareto=False)
-            extra = {**extra, "model": "enumerate"}
-        results.append(Variant(label, k, _summary(plan, extra), plan if keep_plans else None))
+            extra = _variant(problem)
+            ready = Prepared(grasps.stages, outcome.value, dict(grasps.timings), grasps.started)
+        result = plan(problem, ready, Cover(pareto=False), stop=stop)
+        extra = {**extra, "model": problem.path}
+        results.append(
+            Variant(label, problem.kit, _summary(result, extra), result if keep_plans else None)
+        )
     base, variants = results[0], tuple(results[1:])
     ranking = tuple(sorted(variants, key=lambda v: v.key(), reverse=True))
     return WhatIf(base, variants, ranking, time.perf_counter() - start, parts=len(tasks))

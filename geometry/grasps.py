@@ -191,20 +191,6 @@ class Contacts:
         """Whether any contact carries a moment about its normal (``torsional_mu > 0``)."""
         return bool(np.any(self.torsional_mu > 0))
 
-    def to_dicts(self) -> list:
-        """Return one JSON-ready dict per contact (``torsional_mu`` only where used)."""
-        out = []
-        for i in range(len(self)):
-            item = {
-                "point": self.points[i].tolist(),
-                "normal": self.normals[i].tolist(),
-                "mu": float(self.mu[i]),
-            }
-            if self.torsional_mu[i] > 0:
-                item["torsional_mu"] = float(self.torsional_mu[i])
-            out.append(item)
-        return out
-
 
 @dataclass(frozen=True, eq=False, slots=True)
 class Grasp:

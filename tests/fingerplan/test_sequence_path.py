@@ -2,11 +2,12 @@ import numpy as np
 import pytest
 
 from fingerplan.check import check_plan
-from fingerplan.family import choose_model, plan_family
+from fingerplan.family import plan_family
 from fingerplan.geometry.spectrum import spectrum
 from fingerplan.model import Settings, load_gripper, load_kit
 from fingerplan.model.sequences import count_sequences
 from fingerplan.model.utility import ScoreRanges, level
+from fingerplan.planner import choose_model
 from fingerplan.solvers.cover_sequences import _thresholds
 from fingerplan.whatif import what_if
 
@@ -24,14 +25,14 @@ def test_both_paths_find_the_same_optimum(parts):
     by_columns = plan_family(parts, "schunk-egl-90", "wbk-paper", settings, model="enumerate")
     by_model = plan_family(parts, "schunk-egl-90", "wbk-paper", settings, model="sequence")
     assert by_columns.status == "OPTIMAL"
-    assert by_model.solver["model"] == "sequence"
-    assert by_model.solver["sequence_model"]["status"] == "OPTIMAL"
+    assert by_model.solver.model == "sequence"
+    assert by_model.solver.sequence_model.status == "OPTIMAL"
     for key in ("gripped", "configurations", "utility"):
-        assert by_model.objective[key] == pytest.approx(by_columns.objective[key])
+        assert getattr(by_model.objective, key) == pytest.approx(
+            getattr(by_columns.objective, key)
+        )
     # The model's own utility is the pipeline's, to the last level.
-    assert by_model.solver["sequence_model"]["utility"] == pytest.approx(
-        by_model.objective["utility"]
-    )
+    assert by_model.solver.sequence_model.utility == pytest.approx(by_model.objective.utility)
     assert check_plan(by_model) == []
 
 
@@ -40,7 +41,7 @@ def test_a_kit_beyond_enumeration_is_planned_through_the_model(parts, data_dir):
     assert kit.max_modules >= 12 and count_sequences(kit) > 10**8
     assert choose_model(kit, "auto") == "sequence"
     plan = plan_family(parts[:3], "schunk-egl-90", kit, Settings(time_limit=60))
-    assert plan.solver["model"] == "sequence"
+    assert plan.solver.model == "sequence"
     assert plan.gripped == 3
     assert check_plan(plan) == []
 

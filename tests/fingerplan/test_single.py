@@ -8,8 +8,9 @@ from fingerplan.family import plan_family
 from fingerplan.geometry.spectrum import spectrum_part
 from fingerplan.model import Settings, load_gripper, load_kit
 from fingerplan.model.utility import ScoreRanges
-from fingerplan.pipeline import CollisionOracle, candidate_stage
+from fingerplan.pipeline import candidate_stage
 from fingerplan.single import find_part_grasps, plan_part
+from fingerplan.verify import CandidatePool, VerifierChain
 
 SETTINGS = Settings(time_limit=20)
 
@@ -39,7 +40,7 @@ def test_mushroom_cap_catches_straight_fingers():
     stem = [g for g in range(len(grasps.grasps)) if grasps.grasps[g].grasp.width < 0.75 * cap]
     assert stem, "the stem must offer a grasp"
     cand = candidate_stage(grasps, chains, gripper, ScoreRanges.of(gripper, kit), SETTINGS)
-    oracle = CollisionOracle([grasps], [cand], chains, gripper, SETTINGS)
+    verifiers = VerifierChain(CandidatePool([grasps], [cand], chains, gripper, SETTINGS))
     straight = set(_straight(chains))
     rows = [
         r
@@ -48,9 +49,10 @@ def test_mushroom_cap_catches_straight_fingers():
     ]
     assert rows, "straight fingers reach the stem's width"
     for r in rows:
-        ok = oracle.check(0, int(cand.variant[r]), [int(cand.config[r])])
+        ok = verifiers.check(0, int(cand.variant[r]), [int(cand.config[r])])
         assert not ok[0]
-        assert oracle.reason(0, int(cand.variant[r]), int(cand.config[r])) in ("descent", "closing")
+        reason = verifiers.reason(0, int(cand.variant[r]), int(cand.config[r]))
+        assert reason in ("descent", "closing")
 
 
 def test_flat_part_only_fingers_ending_in_the_tip_clear_the_table(data_dir):

@@ -248,13 +248,11 @@ def test_contacts_model():
     assert len(flat) == 8 and np.all(flat.torsional_mu == 0) and np.all(flat.mu == 0.5)
     assert flat.side.tolist() == [0] * 4 + [1] * 4
     np.testing.assert_allclose(flat.normals[:4], np.tile(boxes.grasps[0].normals[0], (4, 1)))
-    assert all("torsional_mu" not in c for c in flat.to_dicts())
     _, _, cylinders = _search(spectrum_part("cylindrical", 5))
     line = cylinders.grasps[0].contacts()
     assert len(line) == 4
     np.testing.assert_allclose(line.torsional_mu, soft_torsion(0.3))
     assert soft_torsion(0.3) == pytest.approx(3 * math.pi / 16 * 0.3 * 1.0)
-    assert all("torsional_mu" in c for c in line.to_dicts())
     _, _, balls = _search(spectrum_part("spherical", 5))
     point = balls.grasps[0].contacts(torsional_mu=0.5)
     assert len(point) == 2 and np.all(point.torsional_mu == 0.5)

@@ -1,0 +1,417 @@
+"""The planner: one interface from part files to a plan, whatever the path.
+
+Every planning entry point (:func:`~fingerplan.family.plan_family`,
+:func:`~fingerplan.single.plan_part`, :func:`~fingerplan.whatif.what_if`) runs the same
+three steps::
+
+    problem = Problem.build(gripper, kit, settings, model="auto")   # what is planned
+    prepared = prepare(problem, parts, executor=..., stop=stop)     # the per-part stage
+    result = plan(problem, prepared, Cover(), stop=stop)            # decide
+
+``Problem`` fixes the gripper, kit and settings and how configurations are found: every
+sequence enumerated and checked once (``enumerate``), or decided by the sequence model
+(``sequence``, kits beyond enumeration). ``prepare`` runs the per-part stage on an
+executor and turns every failed task into a failed part, here and nowhere else (one line of
+reason in the plan; the traceback goes to the debug log). ``plan`` reaches a *goal*:
+:class:`Cover` (the family plan, on either path) or :class:`Rank` (every configuration that
+grips one part); both ask the problem's verifiers (:mod:`fingerplan.verify`) about what they
+propose. A run is stopped early through the :class:`~fingerplan.stop.StopRequest` passed
+in as ``stop``.
+"""
+
+from __future__ import annotations
+
+import functools
+import logging
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
+from typing import Any, Generic, Protocol, TypeVar
+
+from fingerplan.configurations import ConfigurationSet, configurations
+from fingerplan.executors import Outcome, make_executor
+from fingerplan.geometry.kinematics import Chains
+from fingerplan.geometry.placement import PLACEMENT_RULES
+from fingerplan.model import (
+    GraspStatus,
+    Gripper,
+    InputError,
+    Kit,
+    Settings,
+    load_gripper,
+    load_kit,
+)
+from fingerplan.model.sequences import count_sequences
+from fingerplan.model.utility import ScoreRanges
+from fingerplan.pipeline import (
+    PartGrasps,
+    PartTask,
+    as_task,
+    candidate_stage,
+    grasp_stage,
+    part_stage_for,
+    width_range,
+)
+from fingerplan.ranking import PartPlan, rank_configurations
+from fingerplan.results import Plan
+from fingerplan.stop import StopRequest
+from fingerplan.verify import VERIFIERS, CandidatePool, VerifierChain, VerifierFactory
+
+__all__ = [
+    "ENUMERATION_LIMIT",
+    "MODELS",
+    "Problem",
+    "Prepared",
+    "Goal",
+    "Cover",
+    "Rank",
+    "choose_model",
+    "prepare",
+    "candidates_for",
+    "plan",
+    "failed_part",
+]
+
+log = logging.getLogger(__name__)
+
+ENUMERATION_LIMIT = 2_000_000
+"""Kits with more sequences than this are planned through the sequence model by default."""
+
+MODELS = ("auto", "enumerate", "sequence")
+"""How configurations are found: ``auto`` picks by the kit's number of sequences."""
+
+
+def choose_model(kit: Kit, requested: str) -> str:
+    """Return ``"enumerate"`` or ``"sequence"`` for a kit (``"auto"`` decides by its size)."""
+    if requested not in MODELS:
+        raise InputError(f"model must be auto, enumerate or sequence, got {requested!r}", "--model")
+    if requested != "auto":
+        return requested
+    return "sequence" if count_sequences(kit) > ENUMERATION_LIMIT else "enumerate"
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class Problem:
+    """What is planned: gripper, kit, settings, and how configurations are found.
+
+    Attributes
+    ----------
+    gripper : Gripper
+    kit : Kit
+    settings : Settings
+    path : {"enumerate", "sequence"}
+    configurations : ConfigurationSet or None
+        Every sequence of the kit, checked against the gripper (the enumeration path).
+    verifiers : tuple of VerifierFactory
+        Asked, in order, about every candidate an optimiser proposes.
+    """
+
+    gripper: Gripper
+    kit: Kit
+    settings: Settings
+    path: str
+    configurations: ConfigurationSet | None = None
+    verifiers: tuple = VERIFIERS
+
+    @classmethod
+    def build(
+        cls,
+        gripper,
+        kit,
+        settings: Settings | None = None,
+        model: str = "auto",
+        verifiers: Sequence[VerifierFactory] = VERIFIERS,
+    ) -> Problem:
+        """Load the gripper and kit (names, TOML paths or records) and decide the path.
+
+        On the enumeration path every sequence is enumerated and checked here (cached per
+        kit and gripper within a process).
+        """
+        gripper, kit = load_gripper(gripper), load_kit(kit)
+        path = choose_model(kit, model)
+        config_set = configurations(kit, gripper) if path == "enumerate" else None
+        return cls(gripper, kit, settings or Settings(), path, config_set, tuple(verifiers))
+
+    @property
+    def chains(self) -> Chains | None:
+        """The configurations valid for the gripper (enumeration path), else None."""
+        return None if self.configurations is None else self.configurations.valid
+
+    def widths(self) -> tuple[float, float]:
+        """Grasp widths worth finding: what the chains reach, or any on the sequence path."""
+        chains = self.chains
+        return (0.0, math.inf) if chains is None else width_range(chains, self.gripper)
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class Prepared:
+    """The parts after the per-part stage.
+
+    Attributes
+    ----------
+    stages : tuple of PartGrasps
+        One per part, in input order; a part that failed has status ``failed``.
+    candidates : tuple of (Candidates or None) or None
+        Per part, over the problem's chains (enumeration path); None when the
+        configurations are still to be decided (sequence path, or grasps only).
+    timings : dict
+        Seconds per step so far.
+    started : float
+        ``time.perf_counter()`` when preparing began.
+    """
+
+    stages: tuple
+    candidates: tuple | None
+    timings: dict = field(default_factory=dict)
+    started: float = field(default_factory=time.perf_counter)
+
+
+def failed_part(task: PartTask, outcome: Outcome) -> PartGrasps:
+    """Return the failed part of a task that raised or lost its worker: one line of reason.
+
+    The whole error (with its traceback) goes to the debug log only.
+    """
+    error = outcome.error or "the task failed"
+    log.debug("part %s failed:\n%s", task.name, error)
+    first = error.splitlines()[0]
+    if first == "stopped":
+        first = "not prepared: the run was stopped (Ctrl-C) first"
+    return PartGrasps(task.name, task.source, GraspStatus.FAILED, "task_failed", first)
+
+
+def candidates_for(stages, chains: Chains, gripper: Gripper, kit: Kit, settings) -> tuple:
+    """Apply the cheap object-dependent rules to prepared grasps over a kit's chains.
+
+    Returns
+    -------
+    tuple of Candidates or None
+        None for a part without grasps.
+    """
+    ranges = ScoreRanges.of(gripper, kit)
+    out = []
+    for s in stages:
+        ok = s.status == GraspStatus.OK
+        out.append(candidate_stage(s, chains, gripper, ranges, settings) if ok else None)
+    return tuple(out)
+
+
+def _candidates(problem: Problem, stages) -> tuple:
+    chains = problem.chains
+    if chains is None:
+        raise ValueError("candidates need enumerated configurations")
+    return candidates_for(stages, chains, problem.gripper, problem.kit, problem.settings)
+
+
+def prepare(
+    problem: Problem,
+    parts,
+    *,
+    executor: str = "local",
+    poses=None,
+    stop: StopRequest | None = None,
+    progress=None,
+    grasps_only: bool = False,
+    widths: tuple[float, float] | None = None,
+) -> Prepared:
+    """Run the per-part stage for every part: load, pose, grasps, quality, cheap rules.
+
+    Parameters
+    ----------
+    problem : Problem
+    parts : sequence
+        Part files (paths), ``(name, bytes[, type])`` pairs, trimesh meshes or tasks.
+    executor : str
+        ``local``, ``processes[:N]``, ``dask-local[:N]`` or ``dask://HOST:PORT``.
+    poses : sequence of (4, 4) or None, optional
+        A resting pose per part (None: the stable pose is found).
+    stop : StopRequest, optional
+        Once requested, parts not yet prepared fail with "the run was stopped".
+    progress : callable, optional
+        ``progress(outcome)`` as each part's stage finishes.
+    grasps_only : bool
+        Find the grasps and stop there (candidates are made later, per kit variant).
+    widths : (float, float), optional
+        Grasp widths to find (default :meth:`Problem.widths`).
+
+    Returns
+    -------
+    Prepared
+        Never raises for a bad part: it is a failed stage with a one-line reason.
+    """
+    started = time.perf_counter()
+    timings: dict = {}
+    if problem.configurations is not None:
+        timings["configurations"] = problem.configurations.seconds
+    poses = list(poses) if poses is not None else [None] * len(parts)
+    tasks = [as_task(item, i, poses[i]) for i, item in enumerate(parts)]
+    chains = problem.chains
+    with_candidates = chains is not None and not grasps_only
+    if with_candidates:
+        fn: Callable = part_stage_for(problem.gripper, problem.kit, chains, problem.settings)
+    else:
+        fn = functools.partial(
+            grasp_stage,
+            gripper=problem.gripper,
+            pad_size=problem.kit.tip.pad_size,
+            widths=problem.widths() if widths is None else widths,
+            settings=problem.settings,
+        )
+    t = time.perf_counter()
+    stopping = None if stop is None else (lambda: stop.requested)
+    with make_executor(executor) as ex:
+        outcomes = ex.map(fn, tasks, on_done=progress, stop=stopping)
+    timings["parts"] = time.perf_counter() - t
+    stages, candidates = [], []
+    for task, outcome in zip(tasks, outcomes, strict=True):
+        if not outcome.ok:
+            stages.append(failed_part(task, outcome))
+            candidates.append(None)
+        elif with_candidates:
+            stages.append(outcome.value[0])
+            candidates.append(outcome.value[1])
+        else:
+            stages.append(outcome.value)
+    timings["grasps"] = sum(s.seconds.get("total", 0.0) for s in stages)
+    if with_candidates:
+        timings["candidates"] = sum(c.seconds for c in candidates if c is not None)
+    return Prepared(
+        tuple(stages), tuple(candidates) if with_candidates else None, timings, started
+    )
+
+
+R = TypeVar("R", covariant=True)
+
+
+class Goal(Protocol, Generic[R]):
+    """What :func:`plan` reaches from prepared parts (:class:`Cover`, :class:`Rank`)."""
+
+    def run(
+        self, problem: Problem, prepared: Prepared, stop: StopRequest | None, solver_progress
+    ) -> R:
+        """Decide, and return the result."""
+        ...
+
+
+@dataclass(frozen=True, slots=True)
+class Cover:
+    """Goal: the fewest configurations that grip the family with the best utility.
+
+    Attributes
+    ----------
+    pareto : bool
+        Also solve the Pareto front (best utility with 1, 2, ... configurations).
+    """
+
+    pareto: bool = True
+
+    def run(self, problem: Problem, prepared: Prepared, stop, solver_progress) -> Plan:
+        """Solve the verified cover on the problem's path; see :func:`plan`."""
+        from fingerplan import cover_path, sequence_path
+
+        common: dict[str, Any] = dict(
+            pareto=self.pareto,
+            stop=stop,
+            solver_progress=solver_progress,
+            verifiers=problem.verifiers,
+        )
+        chains = problem.chains
+        if problem.path == "sequence" or chains is None:
+            return sequence_path.solve(
+                list(prepared.stages), problem.kit, problem.gripper, problem.settings, **common
+            )
+        candidates = prepared.candidates
+        if candidates is None:
+            candidates = _candidates(problem, prepared.stages)
+        return cover_path.solve(
+            list(prepared.stages),
+            list(candidates),
+            chains,
+            problem.kit,
+            problem.gripper,
+            problem.settings,
+            **common,
+        )
+
+
+@dataclass(frozen=True, slots=True)
+class Rank:
+    """Goal: every configuration that grips the (one) prepared part, ranked by utility."""
+
+    def run(self, problem: Problem, prepared: Prepared, stop, solver_progress) -> PartPlan:
+        """Rank the first prepared part's configurations; see :func:`plan`."""
+        config_set = problem.configurations
+        if config_set is None:
+            raise InputError(
+                "ranking every configuration needs a kit whose sequences can be enumerated",
+                f"kit {problem.kit.name}",
+            )
+        chains = config_set.valid
+        (stage,) = prepared.stages
+        cand = None if prepared.candidates is None else prepared.candidates[0]
+        if cand is None and stage.status == GraspStatus.OK:
+            cand = _candidates(problem, prepared.stages)[0]
+        independent = config_set.checks.counts()
+        t = time.perf_counter()
+        if cand is not None:
+            pool = CandidatePool(
+                [stage], [cand], chains, problem.gripper, problem.settings
+            )
+            ranked, dependent = rank_configurations(
+                stage, cand, chains, VerifierChain(pool, problem.verifiers)
+            )
+        else:
+            ranked = ()
+            dependent = {rule: 0 for rule in PLACEMENT_RULES}
+            dependent["no_grasp"] = len(chains)
+        seconds = {
+            "configurations": config_set.seconds,
+            "grasps": stage.seconds.get("total", time.perf_counter() - prepared.started),
+            "checks": (cand.seconds if cand is not None else 0.0) + time.perf_counter() - t,
+            "total": config_set.seconds + time.perf_counter() - prepared.started,
+        }
+        return PartPlan(
+            stage,
+            ranked,
+            len(config_set.sequences),
+            len(chains),
+            independent,
+            dependent,
+            seconds,
+        )
+
+
+def plan(
+    problem: Problem,
+    prepared: Prepared,
+    goal: Goal[R] = Cover(),  # noqa: B008 - a frozen record
+    *,
+    stop: StopRequest | None = None,
+    solver_progress=None,
+) -> R:
+    """Reach a goal from prepared parts: the one planning function.
+
+    Parameters
+    ----------
+    problem : Problem
+    prepared : Prepared
+        From :func:`prepare` (for this problem, or grasps only: candidates are then made).
+    goal : Cover or Rank
+        The family cover (default) or the ranking of one part.
+    stop : StopRequest, optional
+        Once requested, the running solve stops and the best verified result so far is
+        returned (a plan is then marked ``interrupted``).
+    solver_progress : callable, optional
+        ``solver_progress(stage, objective, bound)`` for each improving verified solution.
+
+    Returns
+    -------
+    Plan for :class:`Cover`, PartPlan for :class:`Rank`.
+    """
+    result = goal.run(problem, prepared, stop, solver_progress)
+    if isinstance(result, Plan):
+        timings = {**prepared.timings, **result.timings}
+        timings["total"] = time.perf_counter() - prepared.started
+        interrupted = result.interrupted or (stop is not None and stop.requested)
+        result = replace(result, timings=timings, interrupted=interrupted)  # type: ignore[assignment]
+    return result

@@ -1,0 +1,610 @@
+"""The typed records a plan is made of: parts, grips, configurations, objective, solver report.
+
+A planning run returns a :class:`Plan`; everything in it is a frozen record with numbers in
+mm, N, kg and s (arrays read-only). Nothing here is JSON: :mod:`fingerplan.plan` alone turns
+these records into ``plan.json``, and rounds there.
+
+An optional result that a later step adds to a part, a configuration or the plan (a
+simulation verdict, fingertip inserts, setup times, stock and cost) is one more field with
+default ``None`` on :class:`PartOutcome`, :class:`PlannedConfiguration` or :class:`Plan`,
+its serialiser registered in :mod:`fingerplan.plan` and its check in
+:mod:`fingerplan.check` (see ``docs/architecture.md``).
+"""
+
+from __future__ import annotations
+
+import html
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from fingerplan.geometry.grasps import Contacts, Grasp
+from fingerplan.geometry.kinematics import Chains, finger_boxes
+from fingerplan.model import Configuration, Gripper, Kit, PartStatus, PlanStatus, Settings
+from fingerplan.model.utility import CRITERIA, Weights
+from fingerplan.quality import GraspQuality
+
+__all__ = [
+    "PlacedGrasp",
+    "Pad",
+    "ModuleBox",
+    "UtilityScores",
+    "Grip",
+    "PartOutcome",
+    "PlannedConfiguration",
+    "Objective",
+    "StageReport",
+    "SequenceModelReport",
+    "SolverReport",
+    "ParetoPoint",
+    "Plan",
+]
+
+
+def _read_only(values, dtype=float) -> np.ndarray:
+    array = np.array(values, dtype=dtype)
+    array.setflags(write=False)
+    return array
+
+
+class _JsonFields:
+    """Read access by plan.json key (``record["gap"]``, ``record.get("model")``).
+
+    For code written against the plan's former dicts; the values are those plan.json holds.
+    """
+
+    __slots__ = ()
+
+    def _json(self) -> dict:
+        from fingerplan.plan import record_json
+
+        return record_json(self)
+
+    def __getitem__(self, key: str):
+        return self._json()[key]
+
+    def get(self, key: str, default=None):
+        """Return the plan.json value of ``key``, or ``default``."""
+        return self._json().get(key, default)
+
+
+def _transform(matrix: np.ndarray, points: np.ndarray) -> np.ndarray:
+    return np.asarray(points) @ matrix[:3, :3].T + matrix[:3, 3]
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class PlacedGrasp:
+    """A grasp in the part file's own coordinates (mm), with its quality.
+
+    Attributes
+    ----------
+    kind : {"flat", "line", "point"}
+    points, normals : (2, 3) float
+        Grasp points and the surface normals there (into the part), file frame.
+    width : float
+        Between the contact planes, mm.
+    slide : float
+        How far the pad was slid up from the grasp's own pad centre, mm (0 as found).
+    contacts : Contacts
+        The point contacts, file frame.
+    torque_scale : float
+        Largest distance from the centre of mass to the part, mm (torques are over it).
+    quality : GraspQuality
+        Epsilon bracket and holding check.
+    """
+
+    kind: str
+    points: np.ndarray
+    normals: np.ndarray
+    width: float
+    slide: float
+    contacts: Contacts
+    torque_scale: float
+    quality: GraspQuality
+
+    @classmethod
+    def of(
+        cls,
+        grasp: Grasp,
+        quality: GraspQuality,
+        rest_to_file: np.ndarray,
+        torque_scale: float,
+        slide: float = 0.0,
+    ) -> PlacedGrasp:
+        """Carry a grasp found in the resting frame into the file frame."""
+        rotation = rest_to_file[:3, :3]
+        c = quality.contacts
+        contacts = Contacts(
+            points=_transform(rest_to_file, c.points),
+            normals=np.asarray(c.normals) @ rotation.T,
+            mu=c.mu,
+            torsional_mu=c.torsional_mu,
+            side=c.side,
+        )
+        return cls(
+            kind=grasp.kind,
+            points=_read_only(_transform(rest_to_file, grasp.points)),
+            normals=_read_only(np.asarray(grasp.normals) @ rotation.T),
+            width=float(grasp.width),
+            slide=float(slide),
+            contacts=contacts,
+            torque_scale=float(torque_scale),
+            quality=quality,
+        )
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class Pad:
+    """A fingertip's active pad at the grasp, gripper frame G (mm)."""
+
+    finger: str
+    """``"right"`` or ``"left"``."""
+    center: np.ndarray
+    """(3,) float."""
+    normal: tuple
+    """Unit, axis-aligned, towards the other finger (integers)."""
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class ModuleBox:
+    """One module's envelope at the grasp, ``(xmin, xmax, ymin, ymax, zmin, zmax)`` in G, mm."""
+
+    module: str
+    box: np.ndarray
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class UtilityScores:
+    """A part's utility in its configuration (paper Table 1).
+
+    Attributes
+    ----------
+    scores : mapping
+        Criterion (in :data:`~fingerplan.model.utility.CRITERIA` order) -> level 1..5.
+    total : float
+        Weighted sum.
+    """
+
+    scores: Mapping[str, int]
+    total: float
+
+    @classmethod
+    def of(cls, levels, weights: Weights) -> UtilityScores:
+        """Score a vector of levels in criteria order with the weights."""
+        values = [int(v) for v in levels]
+        total = float(weights.total(np.array(values)))
+        return cls(dict(zip(CRITERIA, values, strict=True)), total)
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class Grip:
+    """How a gripped part is held: everything plan.json says about it beyond its status.
+
+    Attributes
+    ----------
+    mass : float
+        kg.
+    center_of_mass : (3,) float
+        File frame, mm.
+    pose : (4, 4) float
+        File -> resting frame (the part on the table).
+    grasp : PlacedGrasp
+    part_to_gripper : (4, 4) float
+        File (mm) -> gripper frame G at the grasp.
+    jaw_x, pre_grasp_jaw_x : float
+        Right jaw at the grasp and at the pre-grasp opening, mm.
+    table_z : float
+        The table plane in G, mm.
+    pads : tuple of two Pad
+        Right, then left.
+    right, left : tuple of ModuleBox
+        Every module of each finger at the grasp, in mounting order.
+    utility : UtilityScores
+    """
+
+    mass: float
+    center_of_mass: np.ndarray
+    pose: np.ndarray
+    grasp: PlacedGrasp
+    part_to_gripper: np.ndarray
+    jaw_x: float
+    pre_grasp_jaw_x: float
+    table_z: float
+    pads: tuple
+    right: tuple
+    left: tuple
+    utility: UtilityScores
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class PartOutcome:
+    """What the plan does with one part.
+
+    Attributes
+    ----------
+    name, source : str
+    status : PartStatus
+        Gripped, ungrippable (loaded, but no configuration grips it) or failed (the input
+        could not be used).
+    reason : str
+        Why it is not gripped, in one line.
+    reasons : dict
+        Refusals counted by step (``grasps``, ``configurations``, and each verifier's
+        step, ``motion`` for collisions) and reason code.
+    configuration : str or None
+        Id of the configuration that grips it.
+    warnings : tuple of str
+    grip : Grip or None
+        How it is held, for a gripped part.
+    """
+
+    name: str
+    source: str
+    status: PartStatus
+    reason: str = ""
+    reasons: Mapping[str, Any] = field(default_factory=dict)
+    configuration: str | None = None
+    warnings: tuple = ()
+    grip: Grip | None = None
+
+    @property
+    def data(self) -> dict:
+        """The plan.json fields of a gripped part beyond name, status and reasons."""
+        from fingerplan.plan import grip_json
+
+        return {} if self.grip is None else grip_json(self.grip)
+
+    def to_dict(self) -> dict:
+        """Return the part's entry of ``plan.json``."""
+        from fingerplan.plan import part_json
+
+        return part_json(self)
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class PlannedConfiguration:
+    """One configuration of the plan and the parts it serves.
+
+    Attributes
+    ----------
+    id : str
+        ``K1``, ``K2``... in setup order.
+    configuration : Configuration
+    chain : int
+        Index into the plan's chains.
+    parts : tuple of str
+    changes_from_previous : int or None
+        Module mountings and removals from the configuration before (None for the first).
+    pad_offset : (3,) float
+        The right pad's centre relative to the jaw, mm.
+    """
+
+    id: str
+    configuration: Configuration
+    chain: int
+    parts: tuple
+    changes_from_previous: int | None
+    pad_offset: np.ndarray | None = None
+
+    def to_dict(self, chains: Chains | None = None) -> dict:
+        """Return the configuration's entry of ``plan.json``."""
+        from fingerplan.plan import configuration_json
+
+        return configuration_json(self, chains)
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class Objective(_JsonFields):
+    """The plan's objective values (utility on the paper's 1..5 scale, summed over parts).
+
+    Attributes
+    ----------
+    gripped, configurations : int
+    utility : float
+    mean_utility : float or None
+        Per gripped part.
+    module_changes : int
+        Over the setup order.
+    bound : float
+        Proven upper bound on the utility at this number of configurations.
+    gap : float
+        ``(bound - utility) / bound``.
+    """
+
+    gripped: int
+    configurations: int
+    utility: float
+    mean_utility: float | None
+    module_changes: int
+    bound: float
+    gap: float
+
+
+_STAGE_KEYS = ("stage", "status", "objective", "bound", "iterations", "seconds")
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class StageReport(_JsonFields):
+    """One solve stage of the cover: its status, objective, bound, solves and seconds.
+
+    ``extra`` keeps any further number the solver reports, so that it reaches plan.json.
+    """
+
+    stage: str
+    status: PlanStatus
+    objective: float | None
+    bound: float | None
+    iterations: int
+    seconds: float
+    extra: Mapping[str, Any] = field(default_factory=dict)
+
+    @classmethod
+    def of(cls, record: Mapping) -> StageReport:
+        """Read the solver's stage record."""
+        return cls(
+            stage=record["stage"],
+            status=PlanStatus(record["status"]),
+            objective=record.get("objective"),
+            bound=record.get("bound"),
+            iterations=record.get("iterations", 0),
+            seconds=record.get("seconds", 0.0),
+            extra={k: v for k, v in record.items() if k not in _STAGE_KEYS},
+        )
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class SequenceModelReport(_JsonFields):
+    """How the sequence model went (kits beyond enumeration).
+
+    Attributes
+    ----------
+    status : PlanStatus or None
+        Of the K-slot solve (None when it did not run).
+    slots : int
+        K.
+    greedy_configurations : int
+        Configurations of the greedy pass that sized K.
+    iterations, cuts : int or None
+        Solves and no-goods of the K-slot model.
+    oracle_calls : int
+        Exact verdicts asked for.
+    utility, bound : float or None
+        The K-slot model's own utility and bound.
+    variables, constraints : int or None
+        Model size.
+    pool : int
+        Distinct sequences proposed, over which the final selection is exact.
+    """
+
+    status: PlanStatus | None
+    slots: int
+    greedy_configurations: int
+    iterations: int | None
+    cuts: int | None
+    oracle_calls: int
+    utility: float | None
+    bound: float | None
+    variables: int | None
+    constraints: int | None
+    pool: int
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class SolverReport(_JsonFields):
+    """How the plan was found.
+
+    Attributes
+    ----------
+    stages : tuple of StageReport
+    oracle_calls, cuts : int
+        Verdicts asked of the verifiers, and candidates cut by them.
+    candidates : int
+        Cover candidates (part, grasp variant, configuration).
+    sequences : int
+        Configurations the candidates could use.
+    sequence_model : SequenceModelReport or None
+        Set when the configurations were decided by the sequence model.
+    """
+
+    stages: tuple
+    oracle_calls: int
+    cuts: int
+    candidates: int
+    sequences: int
+    sequence_model: SequenceModelReport | None = None
+
+    @property
+    def model(self) -> str:
+        """``"sequence"`` or ``"enumerate"``: how the configurations were found."""
+        return "enumerate" if self.sequence_model is None else "sequence"
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class ParetoPoint(_JsonFields):
+    """The best plan with at most ``configurations`` configurations.
+
+    ``used``, ``gripped`` and ``utility`` are None for a point left unsolved; ``extra``
+    keeps any further number the solver reports.
+    """
+
+    configurations: int
+    status: PlanStatus
+    used: int | None = None
+    gripped: int | None = None
+    utility: float | None = None
+    extra: Mapping[str, Any] = field(default_factory=dict)
+
+    @classmethod
+    def of(cls, record: Mapping) -> ParetoPoint:
+        """Read the solver's Pareto record."""
+        known = ("configurations", "status", "used", "gripped", "utility")
+        return cls(
+            configurations=record["configurations"],
+            status=PlanStatus(record["status"]),
+            used=record.get("used"),
+            gripped=record.get("gripped"),
+            utility=record.get("utility"),
+            extra={k: v for k, v in record.items() if k not in known},
+        )
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class Plan:
+    """A family plan: configurations, what each part uses, and how it was found.
+
+    Attributes
+    ----------
+    kit, gripper, settings
+    chains : Chains
+        The configurations the plan's configurations index.
+    configurations : tuple of PlannedConfiguration
+        In setup order.
+    parts : tuple of PartOutcome
+        In input order.
+    status : PlanStatus
+        ``OPTIMAL`` only when every stage was proven.
+    objective : Objective
+    solver : SolverReport
+    pareto : tuple of ParetoPoint
+    timings : dict
+        Seconds per step.
+    interrupted : bool
+        True when the run was stopped early and this is the best plan found so far.
+    scenes : dict
+        Data to draw each gripped part in its configuration (see :meth:`scene`).
+    """
+
+    kit: Kit
+    gripper: Gripper
+    settings: Settings
+    chains: Chains
+    configurations: tuple
+    parts: tuple
+    status: PlanStatus
+    objective: Objective
+    solver: SolverReport
+    pareto: tuple
+    timings: Mapping[str, float]
+    interrupted: bool = False
+    scenes: Mapping[str, Any] = field(default_factory=dict)
+
+    @property
+    def gripped(self) -> int:
+        """Number of parts gripped."""
+        return sum(p.status == PartStatus.GRIPPED for p in self.parts)
+
+    def configuration(self, config_id: str) -> PlannedConfiguration:
+        """Return a configuration by id (``"K1"``...)."""
+        for c in self.configurations:
+            if c.id == config_id:
+                return c
+        known = ", ".join(c.id for c in self.configurations) or "none"
+        raise KeyError(f"no configuration {config_id!r}; the plan has {known}")
+
+    def to_dict(self, timings: bool = True) -> dict:
+        """Return the plan as the JSON-ready dict of ``plan.json``.
+
+        Parameters
+        ----------
+        timings : bool
+            Include wall times (leave out to compare plans byte for byte).
+        """
+        from fingerplan.plan import plan_dict
+
+        return plan_dict(self, timings)
+
+    def to_json(self, timings: bool = True) -> str:
+        """Return ``plan.json`` as text (sorted keys, stable across runs)."""
+        from fingerplan.plan import plan_json
+
+        return plan_json(self.to_dict(timings))
+
+    def summary(self) -> dict:
+        """Return the counts of a one-line summary."""
+        return {
+            "parts": len(self.parts),
+            "gripped": self.gripped,
+            "configurations": len(self.configurations),
+            "utility": round(self.objective.utility, 6),
+            "status": self.status,
+        }
+
+    def scene(self, config_id: str | None = None, part: str | None = None):
+        """Return a trimesh Scene of a configuration gripping one of its parts.
+
+        Parameters
+        ----------
+        config_id : str, optional
+            Default: the first configuration.
+        part : str, optional
+            Name of a part it serves; default: the largest.
+        """
+        from fingerplan.geometry.scene import configuration_scene
+
+        if not self.configurations:
+            raise KeyError("the plan has no configuration")
+        config = self.configuration(config_id or self.configurations[0].id)
+        names = list(config.parts)
+        if part is not None and part not in names:
+            raise KeyError(f"{config.id} does not grip {part!r}; it grips {', '.join(names)}")
+        if part is None and names:
+            # The largest part it grips shows the configuration best.
+            def size(n):
+                view = self.scenes.get(n)
+                return 0.0 if view is None else float(np.ptp(view["vertices"], axis=0).max())
+
+            part = max(names, key=size)
+        view = self.scenes.get(part) if part is not None else None
+        one = self.chains.subset([config.chain])
+        jaw = view["jaw_x"] if view else self.gripper.jaw_open_x
+        right = finger_boxes(one, jaw)[0]
+        left = finger_boxes(one, jaw, "left")[0]
+        labels = [*config.configuration.right_modules, *[""] * len(right)]
+        return configuration_scene(
+            right,
+            left,
+            int(one.tip_slot[0]),
+            self.gripper.housing,
+            None if view is None else view["vertices"],
+            None if view is None else view["faces"],
+            None if view is None else view["table_z"],
+            labels=labels,
+        )
+
+    def _repr_html_(self) -> str:
+        rows = []
+        for c in self.configurations:
+            rows.append(
+                f"<tr><td>{html.escape(c.id)}</td><td><code>"
+                f"{html.escape(c.configuration.label)}</code></td>"
+                f"<td>{html.escape(', '.join(c.parts))}</td></tr>"
+            )
+        missed = [p for p in self.parts if p.status != PartStatus.GRIPPED]
+        for p in missed:
+            rows.append(
+                f"<tr><td>&ndash;</td><td><i>{html.escape(str(p.status))}</i></td>"
+                f"<td>{html.escape(p.name)}: {html.escape(p.reason)}</td></tr>"
+            )
+        s = self.summary()
+        head = (
+            f"<p><b>fingerplan plan</b>: {s['gripped']}/{s['parts']} parts gripped with "
+            f"{s['configurations']} configuration(s) on {html.escape(self.gripper.name)} "
+            f"(kit {html.escape(self.kit.name)}), total utility {s['utility']}, "
+            f"{html.escape(str(s['status']))}</p>"
+        )
+        return (
+            head
+            + "<table><thead><tr><th>id</th><th>right finger</th><th>parts</th></tr></thead>"
+            + "<tbody>"
+            + "".join(rows)
+            + "</tbody></table>"
+        )
+
+    def __repr__(self) -> str:
+        s = self.summary()
+        return (
+            f"Plan({s['gripped']}/{s['parts']} parts gripped, {s['configurations']} "
+            f"configurations, utility {s['utility']}, {s['status']})"
+        )
