@@ -3,10 +3,16 @@
 Each rule has a reason code. :func:`check_chains` returns, per chain, the first rule it
 breaks in :data:`RULES` order (cheap rules first, so expensive ones run only on the few
 survivors), or, with ``all_rules=True``, a bit mask of every rule it breaks.
+
+A rule is one function registered with :func:`rule` (its code, its meaning, and the order
+of registration is the order of testing); the sequence model states the same rule as
+integer constraints, registered under the same code in
+:mod:`fingerplan.solvers.sequence_model`.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -16,34 +22,30 @@ from fingerplan.model.constants import TOLERANCES
 
 from .kinematics import Chains, boxes_overlap, finger_boxes, mirror_x
 
-__all__ = ["RULES", "RULE_TEXT", "CheckResult", "check_chains", "VALID"]
+__all__ = ["RULES", "RULE_TEXT", "CheckResult", "check_chains", "rule", "VALID"]
 
 TOL = TOLERANCES.rule
 
-RULES = (
-    "pad_normal",
-    "tip_direction",
-    "finger_length",
-    "projection",
-    "below_base",
-    "housing",
-    "self_overlap",
-    "gripping_space",
-    "fingers_touch",
-)
-"""Reason codes, in the order they are tested."""
+RuleCheck = Callable[[Chains, Gripper], np.ndarray]
+"""``check(chains, gripper) -> (N,) bool``, True where a chain breaks the rule."""
 
-RULE_TEXT = {
-    "pad_normal": "the right pad does not face -x (towards the other finger)",
-    "tip_direction": "the fingertip is mounted pointing -z (back towards the gripper)",
-    "finger_length": "the pad centre is higher than the gripper's maximum finger length",
-    "projection": "the pad's lever arm breaks the projection limit (eq. 12)",
-    "below_base": "a module reaches below the base plane z = 0",
-    "housing": "a module enters the gripper housing",
-    "self_overlap": "two non-adjacent modules of one finger overlap",
-    "gripping_space": "a module other than the fingertip enters the space between the pads",
-    "fingers_touch": "the two fingers touch at full opening (or the pads cross)",
-}
+_CHECKS: dict[str, RuleCheck] = {}
+RULE_TEXT: dict[str, str] = {}
+"""Reason code -> what the rule means, in words."""
+
+
+def rule(code: str, text: str) -> Callable[[RuleCheck], RuleCheck]:
+    """Register a rule's check under its reason code (tested in registration order)."""
+
+    def register(check: RuleCheck) -> RuleCheck:
+        if code in _CHECKS:
+            raise ValueError(f"rule {code!r} is registered twice")
+        _CHECKS[code] = check
+        RULE_TEXT[code] = text
+        return check
+
+    return register
+
 
 VALID = 0
 """``CheckResult.first`` value of a chain that passes every rule."""
@@ -81,27 +83,33 @@ class CheckResult:
         return [] if self.first[i] == VALID else [RULES[self.first[i] - 1]]
 
 
+@rule("pad_normal", "the right pad does not face -x (towards the other finger)")
 def _pad_normal(ch: Chains, g: Gripper) -> np.ndarray:
     return ~np.all(ch.pad_normal == np.array([-1, 0, 0]), axis=1)
 
 
+@rule("tip_direction", "the fingertip is mounted pointing -z (back towards the gripper)")
 def _tip_direction(ch: Chains, g: Gripper) -> np.ndarray:
     return ch.tip_direction[:, 2] == -1
 
 
+@rule("finger_length", "the pad centre is higher than the gripper's maximum finger length")
 def _finger_length(ch: Chains, g: Gripper) -> np.ndarray:
     return ch.pad_center[:, 2] > g.max_finger_length + TOL
 
 
+@rule("projection", "the pad's lever arm breaks the projection limit (eq. 12)")
 def _projection(ch: Chains, g: Gripper) -> np.ndarray:
     lever = np.hypot(ch.pad_center[:, 0], ch.pad_center[:, 1])
     return ch.pad_center[:, 2] > g.projection_limit(lever) + TOL
 
 
+@rule("below_base", "a module reaches below the base plane z = 0")
 def _below_base(ch: Chains, g: Gripper) -> np.ndarray:
     return np.nanmin(ch.boxes[:, :, 4], axis=1) < -TOL
 
 
+@rule("housing", "a module enters the gripper housing")
 def _housing(ch: Chains, g: Gripper) -> np.ndarray:
     # The housing does not move; test the fingers over the whole stroke as one swept box.
     closed = finger_boxes(ch, g.jaw_closed_x)
@@ -110,6 +118,7 @@ def _housing(ch: Chains, g: Gripper) -> np.ndarray:
     return np.any(boxes_overlap(swept, g.housing), axis=1)
 
 
+@rule("self_overlap", "two non-adjacent modules of one finger overlap")
 def _self_overlap(ch: Chains, g: Gripper) -> np.ndarray:
     boxes = ch.boxes
     slots = boxes.shape[1]
@@ -119,6 +128,7 @@ def _self_overlap(ch: Chains, g: Gripper) -> np.ndarray:
     return broken
 
 
+@rule("gripping_space", "a module other than the fingertip enters the space between the pads")
 def _gripping_space(ch: Chains, g: Gripper) -> np.ndarray:
     right = finger_boxes(ch, g.jaw_open_x)
     pad_x = ch.pad_center[:, 0] + g.jaw_open_x
@@ -131,6 +141,7 @@ def _gripping_space(ch: Chains, g: Gripper) -> np.ndarray:
     return np.any(boxes_overlap(others, space[:, None, :]), axis=1)
 
 
+@rule("fingers_touch", "the two fingers touch at full opening (or the pads cross)")
 def _fingers_touch(ch: Chains, g: Gripper) -> np.ndarray:
     right = finger_boxes(ch, g.jaw_open_x)
     crossed = ch.pad_center[:, 0] + g.jaw_open_x <= TOL
@@ -144,17 +155,8 @@ def _fingers_touch(ch: Chains, g: Gripper) -> np.ndarray:
     return crossed
 
 
-_CHECKS = {
-    "pad_normal": _pad_normal,
-    "tip_direction": _tip_direction,
-    "finger_length": _finger_length,
-    "projection": _projection,
-    "below_base": _below_base,
-    "housing": _housing,
-    "self_overlap": _self_overlap,
-    "gripping_space": _gripping_space,
-    "fingers_touch": _fingers_touch,
-}
+RULES = tuple(_CHECKS)
+"""Reason codes, in the order they are tested."""
 
 
 def check_chains(chains: Chains, gripper: Gripper, all_rules: bool = False) -> CheckResult:

@@ -14,11 +14,15 @@ utility) and solve it, preferably with :data:`SOLVER_PARAMETERS`. An unused slot
 (``used[k]`` false) holds the empty sequence and no rule binds it, so an objective can
 count used slots; ``SequenceModel.sequence_literal`` and ``add_forbid`` state and cut
 "slot k holds exactly this sequence".
+
+Each rule's constraints are one function registered with :func:`constraints` under the
+rule's code, beside the float rule registered with ``geometry.checks.rule``.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from fractions import Fraction
 
@@ -32,6 +36,7 @@ from fingerplan.model.constants import TOLERANCES
 
 __all__ = [
     "LENGTH_UNITS_PER_MM",
+    "RULE_CONSTRAINTS",
     "SOLVER_PARAMETERS",
     "SequenceModel",
     "build_sequence_model",
@@ -626,6 +631,9 @@ def build_sequence_model(
     if not rules <= set(RULES):
         unknown = ", ".join(sorted(rules - set(RULES)))
         raise ValueError(f"unknown rules {unknown}; the rules are {', '.join(RULES)}")
+    missing = rules - set(RULE_CONSTRAINTS)
+    if missing:
+        raise ValueError(f"rules without constraints in the sequence model: {sorted(missing)}")
     if slots < 1:
         raise ValueError(f"slots must be >= 1, got {slots}")
     if max_length is not None and max_length < 0:
@@ -808,128 +816,199 @@ def _add_kinematics(model, data: _Data, v: _Variables, k: int) -> None:
     model.add_abs_equality(v.abs_pad_y[k], v.pad_y[k])
 
 
+@dataclass(eq=False, slots=True)
+class _Slot:
+    """What a rule's constraints are stated on: slot k of the model being built."""
+
+    model: cp_model.CpModel
+    literals: _Literals
+    data: _Data
+    v: _Variables
+    k: int
+    used: object
+    pad_x: object
+    pad_y: object
+    pad_z: object
+    chain: list
+    """The chain's boxes: ``(name, six coordinates, literal under which it exists)``."""
+
+
+RuleConstraints = Callable[[_Slot], None]
+"""Adds one rule's constraints for one slot, binding when the slot is used."""
+
+RULE_CONSTRAINTS: dict[str, RuleConstraints] = {}
+"""Reason code of :data:`~fingerplan.geometry.checks.RULES` -> its constraints."""
+
+
+def constraints(code: str) -> Callable[[RuleConstraints], RuleConstraints]:
+    """Register the constraints of the float rule ``code`` of ``geometry.checks``."""
+
+    def register(add: RuleConstraints) -> RuleConstraints:
+        if code not in RULES:
+            raise ValueError(f"{code!r} is not a rule of geometry.checks; register it there first")
+        RULE_CONSTRAINTS[code] = add
+        return add
+
+    return register
+
+
 def _add_rules(
     model, literals: _Literals, data: _Data, v: _Variables, k: int, rules: frozenset
 ) -> None:
     """Add the chosen rules of check_chains for slot k, binding when the slot is used."""
     n, used = data.n, v.used[k]
-    pad_x, pad_y, pad_z = v.pad_x[k], v.pad_y[k], v.pad_z[k]
-
-    # Rule pad_normal: the right pad faces -x.
-    if "pad_normal" in rules:
-        model.add_implication(used, v.normal_ok[k])
-
-    # Rule tip_direction: the fingertip does not point -z.
-    if "tip_direction" in rules:
-        model.add_implication(used, v.direction_ok[k])
-
-    # Rule finger_length: the pad centre is no higher than the maximum finger length.
-    if "finger_length" in rules:
-        model.add(pad_z <= data.z_limit).only_enforce_if(used)
-
-    # Rule projection (eq. 12), exact on the pad lattice (see projection_table):
-    # x^2 + y^2 <= T[min(max(z, 0), w_max + 1)], with T[w_max + 1] = -1.
-    if "projection" in rules:
-        q_bound = data.pad_bound // data.lattice
-        q = [model.new_int_var(-q_bound, q_bound, f"pad_q_{k}_{a}") for a in _AXES]
-        for d, pad in enumerate((pad_x, pad_y, pad_z)):
-            model.add(pad == data.lattice * q[d])
-        squares = [model.new_int_var(0, q_bound**2, f"pad_q2_{k}_{a}") for a in "xy"]
-        for d in range(2):
-            model.add_multiplication_equality(squares[d], [q[d], q[d]])
-        height = model.new_int_var(0, q_bound, f"pad_height_{k}")
-        model.add_max_equality(height, [q[2], 0])
-        row = model.new_int_var(0, data.w_max + 1, f"projection_row_{k}")
-        model.add_min_equality(row, [height, data.w_max + 1])
-        lever_limit = model.new_int_var(-1, max(data.limit_table), f"lever_limit_{k}")
-        model.add_element(row, list(data.limit_table), lever_limit)
-        model.add(squares[0] + squares[1] <= lever_limit).only_enforce_if(used)
-
     # The chain's boxes: base, modules, tip, each with the literal under which it exists.
     chain = [("base", data.base_box, used)]
     for i in range(n):
         chain.append((f"m{i}", [v.box[k, i, c] for c in range(6)], v.present[k, i]))
     chain.append(("tip", [v.tip_box[k, c] for c in range(6)], used))
+    slot = _Slot(model, literals, data, v, k, used, v.pad_x[k], v.pad_y[k], v.pad_z[k], chain)
+    for code in RULES:  # in the order check_chains tests them
+        if code in rules:
+            RULE_CONSTRAINTS[code](slot)
 
-    # Rule below_base: no box reaches below z = 0.
-    if "below_base" in rules:
-        for name, h, exists in chain:
-            literals.require_one([literals.at_least_zero(f"above_{k}_{name}", h[4])], exists)
 
-    # Rule housing: every box, swept from the closed to the open jaw, stays out of the
-    # housing (touching is allowed).
-    if "housing" in rules:
-        hx0, hx1, hy0, hy1, hz0, hz1 = data.housing
-        for name, h, exists in chain:
-            gaps = (
-                h[0] + data.jaw_closed - hx1,
-                hx0 - (h[1] + data.jaw_open),
-                h[2] - hy1,
-                hy0 - h[3],
-                h[4] - hz1,
-                hz0 - h[5],
-            )
-            apart = [
-                literals.at_least_zero(f"housing_{k}_{name}_{c}", gap) for c, gap in enumerate(gaps)
-            ]
+@constraints("pad_normal")
+def _pad_normal(s: _Slot) -> None:
+    """Require the right pad to face -x."""
+    s.model.add_implication(s.used, s.v.normal_ok[s.k])
+
+
+@constraints("tip_direction")
+def _tip_direction(s: _Slot) -> None:
+    """Require the fingertip not to point -z."""
+    s.model.add_implication(s.used, s.v.direction_ok[s.k])
+
+
+@constraints("finger_length")
+def _finger_length(s: _Slot) -> None:
+    """Keep the pad centre no higher than the maximum finger length."""
+    s.model.add(s.pad_z <= s.data.z_limit).only_enforce_if(s.used)
+
+
+@constraints("projection")
+def _projection(s: _Slot) -> None:
+    """Eq. 12, exact on the pad lattice (see projection_table).
+
+    x^2 + y^2 <= T[min(max(z, 0), w_max + 1)], with T[w_max + 1] = -1.
+    """
+    model, data, k = s.model, s.data, s.k
+    q_bound = data.pad_bound // data.lattice
+    q = [model.new_int_var(-q_bound, q_bound, f"pad_q_{k}_{a}") for a in _AXES]
+    for d, pad in enumerate((s.pad_x, s.pad_y, s.pad_z)):
+        model.add(pad == data.lattice * q[d])
+    squares = [model.new_int_var(0, q_bound**2, f"pad_q2_{k}_{a}") for a in "xy"]
+    for d in range(2):
+        model.add_multiplication_equality(squares[d], [q[d], q[d]])
+    height = model.new_int_var(0, q_bound, f"pad_height_{k}")
+    model.add_max_equality(height, [q[2], 0])
+    row = model.new_int_var(0, data.w_max + 1, f"projection_row_{k}")
+    model.add_min_equality(row, [height, data.w_max + 1])
+    lever_limit = model.new_int_var(-1, max(data.limit_table), f"lever_limit_{k}")
+    model.add_element(row, list(data.limit_table), lever_limit)
+    model.add(squares[0] + squares[1] <= lever_limit).only_enforce_if(s.used)
+
+
+@constraints("below_base")
+def _below_base(s: _Slot) -> None:
+    """Keep every box above z = 0."""
+    literals = s.literals
+    for name, h, exists in s.chain:
+        literals.require_one([literals.at_least_zero(f"above_{s.k}_{name}", h[4])], exists)
+
+
+@constraints("housing")
+def _housing(s: _Slot) -> None:
+    """Keep every box, swept from the closed to the open jaw, out of the housing.
+
+    Touching is allowed.
+    """
+    data, literals, k = s.data, s.literals, s.k
+    hx0, hx1, hy0, hy1, hz0, hz1 = data.housing
+    for name, h, exists in s.chain:
+        gaps = (
+            h[0] + data.jaw_closed - hx1,
+            hx0 - (h[1] + data.jaw_open),
+            h[2] - hy1,
+            hy0 - h[3],
+            h[4] - hz1,
+            hz0 - h[5],
+        )
+        apart = [
+            literals.at_least_zero(f"housing_{k}_{name}_{c}", gap) for c, gap in enumerate(gaps)
+        ]
+        literals.require_one(apart, exists)
+
+
+@constraints("self_overlap")
+def _self_overlap(s: _Slot) -> None:
+    """Keep boxes of chain members that are not neighbours apart (touching is allowed).
+
+    A member exists only if every earlier one does, so a pair binds when its later member
+    exists; the tip neighbours the last module, so it pairs with chain member a when
+    position a (the member after a) holds a module.
+    """
+    chain, literals, k = s.chain, s.literals, s.k
+    for a in range(len(chain)):
+        for b in range(a + 2, len(chain)):
+            name_a, h_a, _ = chain[a]
+            name_b, h_b, exists = chain[b]
+            if name_b == "tip":
+                exists = s.v.present[k, a]
+            tag = f"{k}_{name_a}_{name_b}"
+            apart = [lit for axis in range(3) for lit in literals.apart(h_a, h_b, axis, tag)]
             literals.require_one(apart, exists)
 
-    # Rule self_overlap: boxes of chain members that are not neighbours do not overlap
-    # (touching is allowed). A member exists only if every earlier one does, so a pair
-    # binds when its later member exists; the tip neighbours the last module, so it pairs
-    # with chain member a when position a (the member after a) holds a module.
-    if "self_overlap" in rules:
-        for a in range(len(chain)):
-            for b in range(a + 2, len(chain)):
-                name_a, h_a, _ = chain[a]
-                name_b, h_b, exists = chain[b]
-                if name_b == "tip":
-                    exists = v.present[k, a]
-                tag = f"{k}_{name_a}_{name_b}"
-                apart = [lit for axis in range(3) for lit in literals.apart(h_a, h_b, axis, tag)]
-                literals.require_one(apart, exists)
 
-    # Rule gripping_space: at full opening no box but the fingertip's overlaps the space
-    # between the pads, x in [-X, X] with X the pad centre's x in G, y and z the pad's
-    # extent (the box check_chains tests, whichever way the pad faces).
-    jaw = data.jaw_open
-    if "gripping_space" in rules:
-        ext_y, ext_z = v.pad_extent[k, 1], v.pad_extent[k, 2]
-        for name, h, exists in chain[:-1]:
-            gaps = (
-                h[0] - pad_x,
-                -(h[1] + jaw) - (pad_x + jaw),
-                h[2] - (pad_y + ext_y),
-                (pad_y - ext_y) - h[3],
-                h[4] - (pad_z + ext_z),
-                (pad_z - ext_z) - h[5],
-            )
+@constraints("gripping_space")
+def _gripping_space(s: _Slot) -> None:
+    """Keep every box but the fingertip's out of the space between the pads at full opening.
+
+    The space is x in [-X, X] with X the pad centre's x in G, y and z the pad's extent
+    (the box check_chains tests, whichever way the pad faces).
+    """
+    jaw, literals, k = s.data.jaw_open, s.literals, s.k
+    pad_x, pad_y, pad_z = s.pad_x, s.pad_y, s.pad_z
+    ext_y, ext_z = s.v.pad_extent[k, 1], s.v.pad_extent[k, 2]
+    for name, h, exists in s.chain[:-1]:
+        gaps = (
+            h[0] - pad_x,
+            -(h[1] + jaw) - (pad_x + jaw),
+            h[2] - (pad_y + ext_y),
+            (pad_y - ext_y) - h[3],
+            h[4] - (pad_z + ext_z),
+            (pad_z - ext_z) - h[5],
+        )
+        apart = [
+            literals.at_least_zero(f"space_{k}_{name}_{c}", gap) for c, gap in enumerate(gaps)
+        ]
+        literals.require_one(apart, exists)
+
+
+@constraints("fingers_touch")
+def _fingers_touch(s: _Slot) -> None:
+    """Keep the pads from crossing (X > 0) and the fingers apart at full opening.
+
+    The left finger is the right one mirrored x -> -x, so right box a (x in G: a0 < a1)
+    meets the mirror [-b1, -b0] of right box b exactly when a0 < -b0 and -b1 < a1, i.e.
+    a0 + b0 < 0 < a1 + b1, and a and b overlap in y and z. That is symmetric in a and b,
+    so each unordered pair is tested once; a = b means box a straddles x = 0.
+    """
+    jaw, literals, chain, k = s.data.jaw_open, s.literals, s.chain, s.k
+    s.model.add(s.pad_x + jaw >= 1).only_enforce_if(s.used)
+    for a in range(len(chain)):
+        for b in range(a, len(chain)):
+            name_a, h_a, exists_a = chain[a]
+            name_b, h_b, exists_b = chain[b]
+            exists = exists_a if name_b == "tip" else exists_b
+            tag = f"{k}_{name_a}_{name_b}"
             apart = [
-                literals.at_least_zero(f"space_{k}_{name}_{c}", gap) for c, gap in enumerate(gaps)
+                literals.at_least_zero(f"mirror_{tag}_lo", h_a[0] + h_b[0] + 2 * jaw),
+                literals.at_least_zero(f"mirror_{tag}_hi", -(h_a[1] + h_b[1] + 2 * jaw)),
             ]
+            if a != b:
+                apart += [lit for axis in (1, 2) for lit in literals.apart(h_a, h_b, axis, tag)]
             literals.require_one(apart, exists)
-
-    # Rule fingers_touch: at full opening the pads do not cross (X > 0) and no box of the
-    # right finger meets one of the left finger. The left finger is the right one
-    # mirrored x -> -x, so right box a (x in G: a0 < a1) meets the mirror [-b1, -b0] of
-    # right box b exactly when a0 < -b0 and -b1 < a1, i.e. a0 + b0 < 0 < a1 + b1, and a
-    # and b overlap in y and z. That is symmetric in a and b, so each unordered pair is
-    # tested once; a = b means box a straddles x = 0.
-    if "fingers_touch" in rules:
-        model.add(pad_x + jaw >= 1).only_enforce_if(used)
-        for a in range(len(chain)):
-            for b in range(a, len(chain)):
-                name_a, h_a, exists_a = chain[a]
-                name_b, h_b, exists_b = chain[b]
-                exists = exists_a if name_b == "tip" else exists_b
-                tag = f"{k}_{name_a}_{name_b}"
-                apart = [
-                    literals.at_least_zero(f"mirror_{tag}_lo", h_a[0] + h_b[0] + 2 * jaw),
-                    literals.at_least_zero(f"mirror_{tag}_hi", -(h_a[1] + h_b[1] + 2 * jaw)),
-                ]
-                if a != b:
-                    apart += [lit for axis in (1, 2) for lit in literals.apart(h_a, h_b, axis, tag)]
-                literals.require_one(apart, exists)
 
 
 def _add_lex_less(model, left, right, enforce, tag: str) -> None:

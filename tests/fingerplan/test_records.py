@@ -104,3 +104,36 @@ def test_reason_codes_come_from_the_one_table(step):
 
     assert REASON_CODES[step]
     assert len(set(REASON_CODES[step])) == len(REASON_CODES[step])
+
+
+@pytest.mark.parametrize("model", ["enumerate", "sequence"])
+def test_a_task_that_raises_is_one_failed_part_with_one_line(
+    model, small_family, caplog, monkeypatch
+):
+    import logging
+
+    from fingerplan import pipeline
+    from fingerplan.family import plan_family
+    from fingerplan.model import Settings
+
+    real = pipeline.stable_pose
+
+    def stable_pose(part):
+        # A bug in the per-part stage, for one part only: the others must still plan.
+        if part.name == "broken":
+            raise RuntimeError("an unexpected bug\nwith a second line")
+        return real(part)
+
+    monkeypatch.setattr(pipeline, "stable_pose", stable_pose)
+    good = pipeline.as_task(small_family[0])
+    broken = dataclasses.replace(pipeline.as_task(small_family[1]), name="broken")
+    with caplog.at_level(logging.DEBUG, logger="fingerplan.planner"):
+        plan = plan_family(
+            [good, broken], "schunk-egl-90", "wbk-paper", Settings(time_limit=10), model=model
+        )
+    failed = plan.parts[1]
+    assert failed.status == "failed"
+    assert failed.reason == "RuntimeError: an unexpected bug"
+    assert "Traceback" in caplog.text  # the whole error is in the debug log only
+    assert plan.parts[0].status == "gripped"
+    assert check_plan(plan) == []

@@ -156,8 +156,9 @@ def test_valid_configurations_pass_an_independent_recheck(paper_kit, egl90):
 
 
 def test_paper_kit_figures(paper_kit, egl90):
-    # DESIGN: about 127 of 253,534 pass with the EGL 90, most fail on the pad normal, and the
-    # pad's x-offset from the jaw spans about -52 to +78 mm.
+    # The kit's geometry (model/catalog/wbk-paper.toml) with the EGL 90: about 127 of the
+    # paper's 253,534 sequences pass, most fail on the pad normal, and the pad's x-offset
+    # from the jaw spans about -52 to +78 mm.
     result = configurations(paper_kit, egl90)
     counts = result.summary()["rejected"]
     assert 100 <= len(result.valid) <= 160

@@ -37,7 +37,8 @@ def test_egl90_values(egl90):
 
 
 def test_projection_equation_fits_datasheet_curve(egl90):
-    # DESIGN: eq. 11 with a = 107, b = 156 fits the datasheet curve within 3 mm.
+    # Paper eq. 11 with the catalog's a = 107, b = 156 (model/catalog/schunk-egl-90.toml)
+    # fits the EGL 90 datasheet's projection curve within 3 mm.
     y, z = egl90.projection_curve.T
     assert len(y) == 7
     assert np.max(np.abs(egl90.projection_limit(y) - z)) <= 3.0

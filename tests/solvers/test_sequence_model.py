@@ -137,7 +137,7 @@ def test_enumerated_solutions_are_exactly_the_valid_sequences(kit_name, gripper_
     kit, gripper = load_kit(kit_name), request.getfixturevalue(gripper_fixture)
     count = _assert_enumeration_matches(kit, gripper)
     if kit_name == "wbk-paper":
-        assert count == 127  # DESIGN: about 127 of 253,534 pass with the EGL 90
+        assert count == 127  # of 253,534: what check_chains and `fingerplan configs` give
 
 
 @pytest.mark.slow
@@ -483,3 +483,12 @@ def test_repaired_assignment_names_the_sequences_it_keeps():
     verdicts[0, 0, b] = False
     kept, assignment = _repaired({0: (0, 0), 1: (0, 1)}, [a, b], demands, verdicts)
     assert kept == [b] and assignment == {1: (0, 0)}
+
+
+def test_every_float_rule_has_its_constraints():
+    from fingerplan.geometry.checks import RULE_TEXT
+    from fingerplan.solvers.sequence_model import RULE_CONSTRAINTS, constraints
+
+    assert list(RULE_CONSTRAINTS) == list(RULES) == list(RULE_TEXT)
+    with pytest.raises(ValueError, match="register it there first"):
+        constraints("no_such_rule")
