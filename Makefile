@@ -4,7 +4,7 @@ PYTHON ?= python3
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test lint bench paper clean chromium
+.PHONY: demo test test-fast lint typecheck bench paper clean chromium
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -15,9 +15,15 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	$(VENV)/bin/fingerplan demo
 
+# Everything: ruff, mypy and every test (about 3 minutes on 2 cores).
 test: $(STAMP) chromium
 	$(VENV)/bin/ruff check .
+	$(PY) tools/typecheck.py
 	$(PY) -m pytest -q
+
+# The inner loop: every test not marked slow (under a minute on 2 cores).
+test-fast: $(STAMP)
+	$(PY) -m pytest -q -m "not slow"
 
 # The report's browser test needs Chromium: install Debian's when it is missing (as root,
 # or through sudo when that is available); otherwise say so and let that test fail clearly.
@@ -31,6 +37,10 @@ chromium:
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
+	$(PY) tools/typecheck.py
+
+typecheck: $(STAMP)
+	$(PY) tools/typecheck.py
 
 bench: $(STAMP)
 	cd experiments && ../$(PY) bench_configs.py && ../$(PY) bench_quality.py && \

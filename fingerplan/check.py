@@ -140,7 +140,7 @@ def check_plan(plan, meshes=None, sample: int = 6) -> list:
     for c in data["configurations"]:
         problems += _registered(CONFIGURATION_CHECKS, c, context, f"configuration {c['id']}")
     names = [p["name"] for p in data["parts"]]
-    served = Counter()
+    served: Counter = Counter()
     for c in configs.values():
         for name in c["parts"]:
             served[name] += 1

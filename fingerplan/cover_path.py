@@ -53,7 +53,9 @@ def cover_data(stages, candidates, chains: Chains, settings: Settings) -> tuple[
     weights = _weights_int(settings)
     partial = weights.copy()
     partial[_FLEX] = 0
-    rows, utility, index = [], [], []
+    rows: list = []
+    utility: list = []
+    index: list = []
     for p, cand in enumerate(candidates):
         if cand is None or len(cand) == 0:
             continue
@@ -185,6 +187,7 @@ def missed_reason(stage: PartGrasps, cand: Candidates | None, refused: dict, lim
 
 def _grip(stage: PartGrasps, cand: Candidates, row: int, chains: Chains, frame, flex, weights):
     """Return the record of how candidate ``row`` holds the part, and its scene."""
+    assert stage.pose is not None and stage.vertices is not None
     chain = int(cand.config[row])
     variant = cand.variants[int(cand.variant[row])]
     shift = np.eye(4)

@@ -95,7 +95,7 @@ def write_outputs(plans, out_dir, *, stem="plan", renders=True, report_title=Non
 
     plans = plans if isinstance(plans, (list, tuple)) else [plans]
     out_dir = Path(out_dir)
-    written = {"plans": [], "scenes": [], "images": []}
+    written: dict = {"plans": [], "scenes": [], "images": []}
     all_renders, dicts = [], []
     for plan in plans:
         suffix = "" if len(plans) == 1 else f"-{plan.gripper.name}"

@@ -13,6 +13,7 @@ import functools
 import logging
 import time
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -131,11 +132,13 @@ class PartGrasps:
     @property
     def center_of_mass_rest(self) -> np.ndarray:
         """Centre of mass in the resting frame, mm."""
+        assert self.pose is not None, "a failed part has no pose"
         return self.pose.to_rest(self.center_of_mass[None])[0]
 
     @property
     def height(self) -> float:
         """Height of the resting part, mm."""
+        assert self.vertices is not None, "a failed part has no mesh"
         return float(self.vertices[:, 2].max())
 
 
@@ -238,7 +241,7 @@ def grasp_stage(
     seconds["pose"] = time.perf_counter() - t1
     vertices = pose.to_rest(part.mesh.vertices)
     faces = np.asarray(part.mesh.faces)
-    base = dict(
+    base: dict[str, Any] = dict(
         warnings=tuple(part.warnings) + tuple(pose.warnings),
         repairs=tuple(part.repairs),
         mass=float(part.mass),
@@ -454,7 +457,7 @@ def candidate_stage(
                     quality = grasp_quality(
                         moved, com, grasps.torque_scale, grasps.mass, gripper, settings
                     )
-                if moved is None or not quality.holds:
+                if moved is None or quality is None or not quality.holds:
                     reason[rows] = _TABLE
                     continue
                 variant = GraspVariant(g, float(slide), moved, quality)

@@ -262,7 +262,8 @@ def prepare(
     with make_executor(executor) as ex:
         outcomes = ex.map(fn, tasks, on_done=progress, stop=stopping)
     timings["parts"] = time.perf_counter() - t
-    stages, candidates = [], []
+    stages: list = []
+    candidates: list = []
     for task, outcome in zip(tasks, outcomes, strict=True):
         if not outcome.ok:
             stages.append(failed_part(task, outcome))
@@ -286,9 +287,7 @@ R = TypeVar("R", covariant=True)
 class Goal(Protocol, Generic[R]):
     """What :func:`plan` reaches from prepared parts (:class:`Cover`, :class:`Rank`)."""
 
-    def run(
-        self, problem: Problem, prepared: Prepared, stop: StopRequest | None, solver_progress
-    ) -> R:
+    def run(self, problem: Problem, prepared: Prepared, stop, solver_progress) -> R:
         """Decide, and return the result."""
         ...
 
@@ -384,7 +383,7 @@ class Rank:
 def plan(
     problem: Problem,
     prepared: Prepared,
-    goal: Goal[R] = Cover(),  # noqa: B008 - a frozen record
+    goal: Goal[R] = Cover(),  # type: ignore[assignment]  # noqa: B008 - a frozen record
     *,
     stop: StopRequest | None = None,
     solver_progress=None,

@@ -173,9 +173,9 @@ def rank_configurations(grasps: PartGrasps, cand: Candidates, chains, chain: Ver
                 best[int(cand.config[r])] = ((utility[r], -r), r)
         done = np.isin(cand.config[pending], list(best)) | np.isin(pending, first)
         pending = pending[~done]
-    order = sorted(best, key=lambda c: (-utility[best[c][1]], int(chains.module_count[c]), c))
-    ranked = []
-    for rank, c in enumerate(order, start=1):
+    ranking = sorted(best, key=lambda c: (-utility[best[c][1]], int(chains.module_count[c]), c))
+    ranked: list = []
+    for rank, c in enumerate(ranking, start=1):
         r = best[c][1]
         ranked.append(
             RankedConfiguration(
@@ -206,7 +206,7 @@ def rank_configurations(grasps: PartGrasps, cand: Candidates, chains, chain: Ver
     for c in range(len(chains)):
         if c in gripping:
             continue
-        code = int(cand.config_reason[c]) or checked.get(c, 0)
-        if code:
-            dependent[codes[code - 1]] += 1
+        furthest = int(cand.config_reason[c]) or checked.get(c, 0)
+        if furthest:
+            dependent[codes[furthest - 1]] += 1
     return tuple(ranked), dependent

@@ -149,7 +149,9 @@ def solve(
 
     # Greedy: one slot at a time, the sequence that grips most of the remaining parts.
     remaining = {d.part for d in demands}
-    pool, greedy_seqs, greedy_assign = [], [], {}
+    pool: list = []
+    greedy_seqs: list = []
+    greedy_assign: dict = {}
     limit = settings.max_configs or len(stages)
     while remaining and len(greedy_seqs) < limit and not stopped():
         left = budget - (time.perf_counter() - start)

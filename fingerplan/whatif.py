@@ -189,8 +189,10 @@ def apply_changes(kit: Kit, changes) -> Kit:
             if change.kind == "remove":
                 counts[j] = 0
             elif change.kind == "count":
+                assert change.count is not None
                 counts[j] = counts[j] + change.count if change.relative else change.count
             else:
+                assert change.length is not None
                 modules[j] = _resized(modules[j], change.length)
     return Kit(
         name=f"{kit.name}+{'+'.join(labels)}" if labels else kit.name,
@@ -358,7 +360,7 @@ def what_if(
     for problem, label in zip(problems, labels, strict=True):
         if problem.path == "sequence":
             # Beyond enumeration: the sequence model decides the configurations.
-            extra = {"sequences": count_sequences(problem.kit), "valid": None}
+            extra: dict = {"sequences": count_sequences(problem.kit), "valid": None}
             ready = grasps
         else:
             outcome = next(prepared)
@@ -369,7 +371,7 @@ def what_if(
             extra = _variant(problem)
             ready = Prepared(grasps.stages, outcome.value, dict(grasps.timings), grasps.started)
         result = plan(problem, ready, Cover(pareto=False), stop=stop)
-        extra = {**extra, "model": problem.path}
+        extra = {**extra, "model": str(problem.path)}
         results.append(
             Variant(label, problem.kit, _summary(result, extra), result if keep_plans else None)
         )

@@ -188,7 +188,7 @@ def _section(plan: dict, renders: dict, number: int) -> list:
     )
 
     out.append(f"<h2 id='configurations-{number}'>Configurations</h2>")
-    by_id = {p.get("configuration"): [] for p in parts}
+    by_id: dict = {p.get("configuration"): [] for p in parts}
     for p in parts:
         by_id.setdefault(p.get("configuration"), []).append(p)
     for c in configs:

@@ -1,7 +1,8 @@
 import json
 
 from fingerplan.executors import make_executor
-from fingerplan.family import part_stage, plan_family
+from fingerplan.family import plan_family
+from fingerplan.pipeline import part_stage
 
 from .test_family import _diff
 
@@ -40,7 +41,7 @@ def test_a_task_that_raises_is_reported_not_fatal():
 
 
 def test_worker_failure_fails_only_that_part(small_family, quick, monkeypatch):
-    import fingerplan.family as family
+    import fingerplan.pipeline as pipeline
 
     calls = {"n": 0}
     real = part_stage
@@ -51,7 +52,7 @@ def test_worker_failure_fails_only_that_part(small_family, quick, monkeypatch):
         calls["n"] += 1
         return real(task, **kwargs)
 
-    monkeypatch.setattr(family, "part_stage", flaky)
+    monkeypatch.setattr(pipeline, "part_stage", flaky)
     plan = plan_family(small_family[:3], "schunk-egl-90", "wbk-paper", quick)
     status = {p.name: (p.status, p.reason) for p in plan.parts}
     assert status[small_family[1].stem][0] == "failed"
