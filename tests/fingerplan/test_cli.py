@@ -68,6 +68,7 @@ def test_plan_json_to_stdout(capsys, small_family):
     assert err == ""
 
 
+@pytest.mark.slow
 def test_plan_out_dir_writes_report(capsys, small_family, tmp_path):
     code, out, _ = _run(
         capsys,

@@ -5,6 +5,9 @@ import pytest
 from fingerplan.executors import _chunks, make_executor, parse_executor
 from fingerplan.model import InputError
 
+DASK = pytest.param("dask-local:2", marks=pytest.mark.slow)
+"""Dask starts a cluster per test: 5 to 15 s each."""
+
 
 def square_or_fail(x):
     if x == 3:
@@ -20,7 +23,7 @@ def die_once(path):
     return "survived"
 
 
-@pytest.mark.parametrize("spec", ["local", "processes:2", "dask-local:2"])
+@pytest.mark.parametrize("spec", ["local", "processes:2", DASK])
 def test_failures_are_reported_not_fatal(spec):
     with make_executor(spec) as ex:
         out = ex.map(square_or_fail, range(6))
@@ -29,7 +32,7 @@ def test_failures_are_reported_not_fatal(spec):
     assert "three is bad" in out[3].error and out[3].attempts == 2
 
 
-@pytest.mark.parametrize("spec", ["processes:2", "dask-local:2"])
+@pytest.mark.parametrize("spec", ["processes:2", DASK])
 def test_lost_worker_is_retried(spec, tmp_path):
     with make_executor(spec) as ex:
         out = ex.map(die_once, [str(tmp_path / "marker")])
@@ -42,7 +45,7 @@ def blas_threads(_):
     return {pool["internal_api"]: pool["num_threads"] for pool in threadpool_info()}
 
 
-@pytest.mark.parametrize("spec", ["processes:2", "dask-local:2"])
+@pytest.mark.parametrize("spec", ["processes:2", DASK])
 def test_workers_run_blas_on_one_thread(spec):
     import numpy  # noqa: F401 - loads OpenBLAS here and so in forked workers
 

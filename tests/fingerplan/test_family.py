@@ -2,6 +2,7 @@ import copy
 import json
 
 import numpy as np
+import pytest
 
 from fingerplan.check import check_plan
 from fingerplan.family import plan_family
@@ -85,6 +86,7 @@ def test_plan_json_is_valid_json_and_stable(small_plan):
     assert "seconds" not in text
 
 
+@pytest.mark.slow
 def test_same_plan_for_other_worker_counts(small_family, quick, small_plan):
     other = plan_family(small_family, "schunk-egl-90", "wbk-paper", quick.replace(workers=1))
     a = json.loads(small_plan.to_json(timings=False))

@@ -99,6 +99,7 @@ def assert_same_grasps(a: list, b: list):
         assert abs(x[4] - y[4]) <= width and abs(x[5] - y[5]) <= width
 
 
+@pytest.mark.slow
 @settings(max_examples=6, deadline=None, derandomize=True)
 @given(seed=st.integers(0, 2**31 - 1), name=st.sampled_from(sorted(PARTS)))
 def test_rigid_motion_keeps_the_grasps(seed, name):

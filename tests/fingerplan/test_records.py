@@ -106,6 +106,7 @@ def test_reason_codes_come_from_the_one_table(step):
     assert len(set(REASON_CODES[step])) == len(REASON_CODES[step])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("model", ["enumerate", "sequence"])
 def test_a_task_that_raises_is_one_failed_part_with_one_line(
     model, small_family, caplog, monkeypatch

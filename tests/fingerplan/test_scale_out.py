@@ -1,5 +1,7 @@
 import json
 
+import pytest
+
 from fingerplan.executors import make_executor
 from fingerplan.family import plan_family
 from fingerplan.pipeline import part_stage
@@ -7,6 +9,7 @@ from fingerplan.pipeline import part_stage
 from .test_family import _diff
 
 
+@pytest.mark.slow
 def test_dask_local_cluster_gives_the_same_plan(small_family, quick, small_plan):
     on_dask = plan_family(
         small_family, "schunk-egl-90", "wbk-paper", quick, executor="dask-local:2"
@@ -33,6 +36,7 @@ def boom(task):
     raise RuntimeError(f"cannot handle {task}")
 
 
+@pytest.mark.slow
 def test_a_task_that_raises_is_reported_not_fatal():
     with make_executor("dask-local:2") as ex:
         out = ex.map(boom, ["a", "b"])

@@ -20,6 +20,7 @@ def parts():
     return [spec[n] for n in PARTS]
 
 
+@pytest.mark.slow
 def test_both_paths_find_the_same_optimum(parts):
     settings = Settings(time_limit=60)
     by_columns = plan_family(parts, "schunk-egl-90", "wbk-paper", settings, model="enumerate")
@@ -36,6 +37,7 @@ def test_both_paths_find_the_same_optimum(parts):
     assert check_plan(by_model) == []
 
 
+@pytest.mark.slow
 def test_a_kit_beyond_enumeration_is_planned_through_the_model(parts, data_dir):
     kit = load_kit(data_dir / "wbk-large.toml")
     assert kit.max_modules >= 12 and count_sequences(kit) > 10**8
@@ -46,6 +48,7 @@ def test_a_kit_beyond_enumeration_is_planned_through_the_model(parts, data_dir):
     assert check_plan(plan) == []
 
 
+@pytest.mark.slow
 def test_what_if_with_a_variant_beyond_enumeration(parts):
     result = what_if(
         parts[:2],

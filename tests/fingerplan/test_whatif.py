@@ -36,6 +36,7 @@ def test_bad_changes_are_clear_errors(paper_kit, change, words):
         apply_changes(paper_kit, [change])
 
 
+@pytest.mark.slow
 def test_what_if_reports_against_the_base(small_family, quick):
     result = what_if(
         small_family[:3],
@@ -53,6 +54,7 @@ def test_what_if_reports_against_the_base(small_family, quick):
     assert set(data["ranking"]) == {v["kit"] for v in data["variants"]}
 
 
+@pytest.mark.slow
 def test_default_candidates_rank_one_more_of_each_module(small_family, quick):
     result = what_if(small_family[:2], "schunk-egl-90", "wbk-table2", settings=quick)
     kit = load_kit("wbk-table2")

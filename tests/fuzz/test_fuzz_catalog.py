@@ -189,6 +189,7 @@ def test_every_key_with_each_wrong_value(name, path, tmp):
         _check("catalog: every key", dumps(doc), name, tmp)
 
 
+@pytest.mark.slow
 @fuzz_settings(400)
 @given(
     edits=st.lists(
@@ -215,6 +216,7 @@ def test_random_edits(edits, tmp):
     _check("catalog: random edits", dumps(doc), name, tmp)
 
 
+@pytest.mark.slow
 @fuzz_settings(150)
 @given(text=st.text(max_size=600), name=st.sampled_from(sorted(DOCS)))
 def test_random_text(text, name, tmp):
@@ -228,6 +230,7 @@ def test_random_bytes(data, name, tmp):
     _check("catalog: random bytes", data, name, tmp)
 
 
+@pytest.mark.slow
 @fuzz_settings(150)
 @given(
     name=st.sampled_from(sorted(DOCS)),

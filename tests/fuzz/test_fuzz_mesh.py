@@ -114,6 +114,7 @@ def test_binary_stl_header(header, solid):
     assert isinstance(result, Part), result  # the header carries no geometry
 
 
+@pytest.mark.slow
 @fuzz_settings(200)
 @given(
     source=st.sampled_from(sorted(EXPORTS)),
@@ -203,6 +204,7 @@ def ascii_stl(draw):
     return ("\n".join(lines) + "\n").encode("utf-8")
 
 
+@pytest.mark.slow
 @fuzz_settings(250)
 @given(data=ascii_stl())
 def test_ascii_stl_bad_numbers(data):
@@ -244,6 +246,7 @@ def obj_text(draw):
     return "\n".join(lines).encode("utf-8", "surrogatepass")
 
 
+@pytest.mark.slow
 @fuzz_settings(200)
 @given(data=obj_text())
 @example(data=b"v nan\nf 0")  # once a ValueError from a ragged vertex array
@@ -315,6 +318,7 @@ def off_file(draw):
     return ("OFF\n" + counts + "\n" + "\n".join(rows) + "\n").encode("utf-8", "surrogatepass")
 
 
+@pytest.mark.slow
 @fuzz_settings(150)
 @given(data=off_file())
 def test_off_garbage(data):

@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 
 from fingerplan.api import configurations
 from fingerplan.geometry.checks import RULES, check_chains
@@ -81,6 +82,7 @@ def _scalar_rules(kit, gripper, names):
     return broken
 
 
+@pytest.mark.slow
 def test_vectorised_rules_match_scalar_rules(data_dir, egl90):
     from fingerplan.model import load_kit
 
@@ -128,6 +130,7 @@ def test_first_rule_mode_agrees_with_all_rules(paper_kit, egl90):
     assert np.array_equal(lowest, full.first)
 
 
+@pytest.mark.slow
 def test_valid_configurations_pass_an_independent_recheck(paper_kit, egl90):
     result = configurations(paper_kit, egl90)
     v = result.valid

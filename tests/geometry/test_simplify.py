@@ -74,6 +74,7 @@ def test_merge_exact_joins_negative_zero():
     assert len(merged) == 2 and faces.tolist() == [[0, 0, 1]]
 
 
+@pytest.mark.slow
 def test_hausdorff_of_a_scaled_sphere_is_the_offset():
     sphere = trimesh.creation.icosphere(subdivisions=5, radius=20.0)
     grown = sphere.copy()
@@ -96,6 +97,7 @@ def test_simplify_keeps_flat_faces_exactly():
     assert trimesh.Trimesh(result.vertices, result.faces).volume == pytest.approx(24000.0)
 
 
+@pytest.mark.slow
 def test_small_limit_simplifies_and_plans(egl90):
     mesh = trimesh.creation.icosphere(subdivisions=4, radius=15.0)  # 5120 faces
     data = mesh.export(file_type="stl")

@@ -130,7 +130,7 @@ def _assert_enumeration_matches(
     [
         ("wbk-table2", "egl90"),
         ("wbk-table2", "egi80"),
-        ("wbk-paper", "egl90"),
+        pytest.param("wbk-paper", "egl90", marks=pytest.mark.slow),
     ],
 )
 def test_enumerated_solutions_are_exactly_the_valid_sequences(kit_name, gripper_fixture, request):
@@ -168,6 +168,7 @@ def test_each_rule_alone_is_the_float_rule(rule, turning_kit, egl90):
     _assert_enumeration_matches(turning_kit, gripper, max_length=4, rules=[rule])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "prefix",
     [("B_2", "C_3", "C_3", "C_2"), ("C_3", "B_1", "C_1", "C_1"), ("C_4", "B_1", "C_1")],
@@ -327,6 +328,7 @@ def _fixed_to_hint(sm):
     return _solve(sm, fix_variables_to_their_hinted_value=True, num_workers=1)
 
 
+@pytest.mark.slow
 def test_hint_is_accepted(paper_kit, egl90):
     valid = _valid(paper_kit, egl90)
     first, second = sorted(valid, key=len)[-2:]
@@ -351,6 +353,7 @@ def test_hint_of_an_invalid_sequence_is_refused_when_fixed(paper_kit, egl90):
         sm.hint(0, ("B_3", "B_3"))
 
 
+@pytest.mark.slow
 def test_unused_slots_are_empty_and_free_of_the_rules(table2_kit, egi80):
     valid = set(_valid(table2_kit, egi80))
     v = len(valid)
@@ -364,6 +367,7 @@ def test_unused_slots_are_empty_and_free_of_the_rules(table2_kit, egi80):
     assert len({(s[0], s[2]) for s in solutions}) == len(solutions)
 
 
+@pytest.mark.slow
 def test_symmetry_breaking_orders_the_slots(table2_kit, egi80):
     valid = set(_valid(table2_kit, egi80))
     v = len(valid)
@@ -427,6 +431,7 @@ def test_large_kit_is_beyond_enumeration(large_kit):
         enumerate_sequences(large_kit)
 
 
+@pytest.mark.slow
 def test_large_kit_reaches_a_pad_window(large_kit, egl90):
     sm = build_sequence_model(large_kit, egl90, all_used=True)
     assert sm.length == large_kit.max_modules
@@ -459,6 +464,7 @@ def test_large_kit_maximises_pad_x(large_kit, egl90):
     assert solver.best_objective_bound <= egl90.projection_a * LENGTH_UNITS_PER_MM
 
 
+@pytest.mark.slow
 def test_maximum_pad_x_is_the_enumerated_one(paper_kit, egl90):
     valid = _valid(paper_kit, egl90)
     best = max(pad[0] for pad in valid.values())
@@ -491,4 +497,4 @@ def test_every_float_rule_has_its_constraints():
 
     assert list(RULE_CONSTRAINTS) == list(RULES) == list(RULE_TEXT)
     with pytest.raises(ValueError, match="register it there first"):
-        constraints("no_such_rule")
+        constraints("no_such_rule")(lambda slot: None)
