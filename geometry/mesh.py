@@ -430,11 +430,16 @@ def _declared_faces(data: bytes, file_type: str) -> int:
 
 
 def _too_many(faces: int, limit: int, label: str) -> PartError:
+    # A header may declare any count (10**400 faces overflows a float): integers only.
+    if faces > 10**12:
+        count, memory = "more than 10^12", f"more than {BYTES_PER_FACE} TB"
+    else:
+        tenths = faces * BYTES_PER_FACE // 10**8
+        count, memory = f"{faces:,}", f"about {tenths // 10}.{tenths % 10} GB"
     return PartError(
         "too_large",
-        f"the mesh has {faces:,} faces, more than the {limit:,} that can be loaded (about "
-        f"{faces * BYTES_PER_FACE / 1e9:.1f} GB of memory); simplify it in CAD or raise "
-        "max_load_faces",
+        f"the mesh has {count} faces, more than the {limit:,} that can be loaded ({memory} "
+        "of memory); simplify it in CAD or raise max_load_faces",
         label,
     )
 

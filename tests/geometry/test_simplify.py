@@ -181,8 +181,9 @@ def test_refused_above_the_load_limit_before_reading(tmp_path):
             "ply",
         ),
         (b"OFF\n3 9000000000 0\n0 0 0\n1 0 0\n0 1 0\n", "off"),
+        (b"OFF\n3 1" + b"0" * 400 + b" 0\n0 0 0\n1 0 0\n0 1 0\n", "off"),
     ],
-    ids=["stl-count", "ply-header", "off-header"],
+    ids=["stl-count", "ply-header", "off-header", "off-header-beyond-float"],
 )
 def test_huge_declared_counts_are_refused_or_unreadable(data, file_type):
     with pytest.raises(PartError) as error:
