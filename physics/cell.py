@@ -1,0 +1,362 @@
+"""The cell of one planned grasp, read from plan.json: gripper, fingers, pads, part, table.
+
+Everything is in the gripper frame G of plan.json (origin at the centre of the jaw guide's
+top face, x along the jaws with the right jaw at +x, z from the housing towards the
+fingertips), in mm, N and kg, at the grasp: ``part_to_gripper`` carries the part file's
+coordinates into G, ``boxes`` are every module of both fingers with the right jaw at
+``jaw_x``, the table is the plane ``z = table_z`` (the part rests on it from below, at
+``z <= table_z``). The pads are the fingertip's pad rectangles (the kit gives their size;
+the kinematics their place), flat boxes in G.
+
+The part file is read again (its sha256 compared with ``file_sha256`` where the plan
+records one) and its mass compared with the plan's, so a part changed since planning is
+refused, not simulated.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from fingerplan.model import Configuration, FingerplanError, InputError, SequenceSet, load_kit
+
+__all__ = ["Cell", "CellError", "file_sha256", "read_cell"]
+
+MASS_TOL = 1e-3
+"""Relative difference between the part file's mass and the plan's beyond which the file is
+taken to have changed since planning."""
+
+
+class CellError(InputError):
+    """A plan's part cannot be simulated as the plan states it (missing or changed file...).
+
+    Attributes
+    ----------
+    reason : str
+        Short code: ``"not_gripped"``, ``"bad_entry"``, ``"file_missing"``,
+        ``"file_changed"``, ``"unreadable"``, ``"kit"``.
+    """
+
+    def __init__(self, reason: str, message: str, where: str | None = None):
+        super().__init__(message, where)
+        self.reason = reason
+
+
+def _frozen(value, shape=None) -> np.ndarray:
+    array = np.array(value, dtype=float)
+    if shape is not None:
+        array = array.reshape(shape)
+    array.setflags(write=False)
+    return array
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class Cell:
+    """One gripped part of a plan with its gripper, fingers and table (mm, N, kg, in G).
+
+    Attributes
+    ----------
+    name, file : str
+    file_sha256 : str
+        Of the part file as read now.
+    vertices : (n, 3) float
+        The part mesh in its file frame, mm.
+    faces : (f, 3) int
+    part_to_gripper : (4, 4) float
+        File frame -> G at the grasp.
+    mass : float
+        kg.
+    center_of_mass : (3,) float
+        File frame, mm.
+    inertia : (3, 3) float
+        About the centre of mass, file axes, kg mm^2.
+    jaw_x, pre_jaw_x, jaw_closed_x, jaw_open_x : float
+        Right jaw at the grasp, at the pre-grasp opening, closed and open, mm (the left
+        jaw is at minus these).
+    table_z : float
+    right_boxes, left_boxes : (s, 6) float
+        Module boxes ``(xmin, xmax, ymin, ymax, zmin, zmax)`` at the grasp, mm.
+    right_modules, left_modules : tuple of str
+    pad_boxes : (2, 6) float
+        Right and left pad rectangles as flat boxes at the grasp.
+    housing : (6,) float
+    force_max, required_force : float
+        Gripping force (the sum of the two jaw forces), N.
+    mu : float
+        Coulomb friction of the plan.
+    torsional_mu : float
+        Soft-contact torsion coefficient of the plan's contacts, mm (0: none).
+    safety : float
+        Factor on the weight of the plan's load cases.
+    kind : str
+        The grasp's contact kind (``"flat"``, ``"line"``, ``"point"``).
+    contact_planes : (p, 2, 3) float
+        ``(point, normal)`` of the grasp's contacts (one per distinct normal), file frame,
+        normals into the part.
+    configuration : str
+    units : str
+        Units the part file was read in.
+    """
+
+    name: str
+    file: str
+    file_sha256: str
+    vertices: np.ndarray
+    faces: np.ndarray
+    part_to_gripper: np.ndarray
+    mass: float
+    center_of_mass: np.ndarray
+    inertia: np.ndarray
+    jaw_x: float
+    pre_jaw_x: float
+    jaw_closed_x: float
+    jaw_open_x: float
+    table_z: float
+    right_boxes: np.ndarray
+    left_boxes: np.ndarray
+    right_modules: tuple
+    left_modules: tuple
+    pad_boxes: np.ndarray
+    housing: np.ndarray
+    force_max: float
+    required_force: float
+    mu: float
+    torsional_mu: float
+    safety: float
+    kind: str
+    contact_planes: np.ndarray
+    configuration: str
+    units: str = "mm"
+
+    def __post_init__(self):
+        for name, shape in (
+            ("vertices", (-1, 3)),
+            ("part_to_gripper", (4, 4)),
+            ("center_of_mass", (3,)),
+            ("inertia", (3, 3)),
+            ("right_boxes", (-1, 6)),
+            ("left_boxes", (-1, 6)),
+            ("pad_boxes", (2, 6)),
+            ("housing", (6,)),
+            ("contact_planes", (-1, 2, 3)),
+        ):
+            object.__setattr__(self, name, _frozen(getattr(self, name), shape))
+        faces = np.array(self.faces, dtype=np.int64).reshape(-1, 3)
+        faces.setflags(write=False)
+        object.__setattr__(self, "faces", faces)
+
+    @property
+    def weight(self) -> float:
+        """The part's weight, N."""
+        return self.mass * 9.81
+
+    def vertices_in_gripper(self) -> np.ndarray:
+        """Return the part's vertices in G at the grasp, (n, 3) mm."""
+        r, t = self.part_to_gripper[:3, :3], self.part_to_gripper[:3, 3]
+        return self.vertices @ r.T + t
+
+
+def file_sha256(path) -> str:
+    """Return the sha256 of a file's bytes (hex)."""
+    h = hashlib.sha256()
+    with open(path, "rb") as stream:
+        for block in iter(lambda: stream.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _planes(contacts) -> np.ndarray:
+    """One ``(point, normal)`` per distinct contact normal (the grasp's contact planes)."""
+    planes = []
+    for c in contacts:
+        point = np.asarray(c["point"], dtype=float).reshape(3)
+        normal = np.asarray(c["normal"], dtype=float).reshape(3)
+        normal = normal / np.linalg.norm(normal)
+        if not any(abs(normal @ n - 1) < 1e-9 and abs(normal @ (point - p)) < 1e-6
+                   for p, n in planes):  # fmt: skip
+            planes.append((point, normal))
+    return np.array(planes, dtype=float).reshape(-1, 2, 3)
+
+
+def _entry(plan: dict, part) -> dict:
+    if isinstance(part, dict):
+        return part
+    for entry in plan.get("parts", []):
+        if entry.get("name") == part:
+            return entry
+    raise CellError("bad_entry", f"the plan has no part {part!r}", "plan.json")
+
+
+def _pad_boxes(kit, right_modules, jaw_x, where) -> np.ndarray:
+    from fingerplan.geometry.kinematics import forward_kinematics, mirror_x
+
+    modules = tuple(right_modules)
+    if len(modules) < 2 or modules[0] != kit.base.name or modules[-1] != kit.tip.name:
+        raise CellError(
+            "bad_entry",
+            f"the right finger must run from {kit.base.name} to {kit.tip.name}, got "
+            f"{list(modules)}",
+            where,
+        )
+    try:
+        config = Configuration(kit, modules[1:-1])
+    except FingerplanError as error:
+        raise CellError("kit", f"not a configuration of the kit: {error.message}", where) from None
+    chain = forward_kinematics(SequenceSet.from_configurations(kit, [config]))
+    pad = np.array(chain.pad_box[0], dtype=float)
+    pad[:2] += jaw_x
+    return np.stack([pad, mirror_x(pad)])
+
+
+def _kit(plan: dict, where: str):
+    entry = plan.get("kit", {})
+    for source in (entry.get("file"), entry.get("name")):
+        if source:
+            try:
+                return load_kit(source)
+            except FingerplanError:
+                continue
+    raise CellError("kit", "the plan's kit can be found neither at its file nor by name", where)
+
+
+def read_cell(plan: dict, part, *, kit=None, meshes=None) -> Cell:
+    """Read one gripped part of a plan, and its part file, into a :class:`Cell`.
+
+    Parameters
+    ----------
+    plan : dict
+        plan.json as a dict (its ``gripper``, ``settings`` and ``kit`` are used).
+    part : str or dict
+        The part's name, or its entry of ``plan["parts"]``.
+    kit : Kit, optional
+        The plan's kit (default: loaded from the plan's kit file or name).
+    meshes : dict, optional
+        ``{name: trimesh.Trimesh}`` in the file frame, mm, instead of reading the files
+        (then no hash is compared).
+
+    Returns
+    -------
+    Cell
+
+    Raises
+    ------
+    CellError
+        The part is not gripped, its entry lacks a field, its file is missing or changed
+        (sha256 or mass), or the kit cannot be loaded.
+    """
+    entry = _entry(plan, part)
+    name = str(entry.get("name", "?"))
+    where = f"part {name}"
+    if entry.get("status") != "gripped":
+        raise CellError("not_gripped", f"not gripped ({entry.get('status')})", where)
+    settings = plan.get("settings", {})
+    gripper = plan.get("gripper", {})
+    units = settings.get("units", "mm")
+    try:
+        grasp = entry["grasp"]
+        part_to_gripper = np.asarray(entry["part_to_gripper"], dtype=float).reshape(4, 4)
+        jaw_x, pre = float(entry["jaw_x"]), float(entry["pre_grasp_jaw_x"])
+        table_z = float(entry["table_z"])
+        boxes = {
+            s: np.asarray([b["box"] for b in entry["boxes"][s]], float) for s in ("right", "left")
+        }
+        modules = {s: tuple(b["module"] for b in entry["boxes"][s]) for s in ("right", "left")}
+        mass = float(entry["mass"])
+        com = np.asarray(entry["center_of_mass"], dtype=float).reshape(3)
+        closed = float(gripper["jaw_closed_x"])
+        stroke = float(gripper["stroke"])
+        force_max = float(gripper["force_max"])
+        housing = np.asarray(gripper["housing"], dtype=float).reshape(6)
+        required = float(grasp["required_force"])
+        mu = float(settings.get("mu", grasp["contacts"][0]["mu"]))
+        torsion = max((float(c.get("torsional_mu", 0.0)) for c in grasp["contacts"]), default=0.0)
+        planes = _planes(grasp["contacts"])
+    except (KeyError, TypeError, ValueError, IndexError) as error:
+        raise CellError("bad_entry", f"plan.json lacks or garbles {error}", where) from None
+    if not np.all(np.isfinite(part_to_gripper)) or mass <= 0 or not np.isfinite(required):
+        raise CellError("bad_entry", "non-finite transform, mass or required force", where)
+    kit = kit or _kit(plan, where)
+    pads = _pad_boxes(kit, modules["right"], jaw_x, where)
+    path = str(entry.get("file") or "")
+    if meshes is not None and name in meshes:
+        mesh = meshes[name]
+        digest = ""
+    else:
+        mesh, digest = _read_part(path, entry, settings, where)
+    volume = float(mesh.volume)
+    plan_density = float(settings.get("density", 2.7))
+    mass_now = volume * plan_density * 1e-6
+    if abs(mass_now - mass) > MASS_TOL * mass:
+        raise CellError(
+            "file_changed",
+            f"the part file's mass ({mass_now:.6g} kg) differs from the plan's ({mass:.6g} kg): "
+            "it changed since planning; plan it again",
+            where,
+        )
+    # Inertia about the centre of mass at the plan's mass (trimesh gives it for unit
+    # density, mm^5; times mass / volume gives kg mm^2).
+    inertia = np.asarray(mesh.moment_inertia, dtype=float) * (mass / volume)
+    return Cell(
+        name=name,
+        file=path,
+        file_sha256=digest,
+        vertices=np.asarray(mesh.vertices, dtype=float),
+        faces=np.asarray(mesh.faces, dtype=np.int64),
+        part_to_gripper=part_to_gripper,
+        mass=mass,
+        center_of_mass=com,
+        inertia=inertia,
+        jaw_x=jaw_x,
+        pre_jaw_x=pre,
+        jaw_closed_x=closed,
+        jaw_open_x=closed + stroke,
+        table_z=table_z,
+        right_boxes=boxes["right"],
+        left_boxes=boxes["left"],
+        right_modules=modules["right"],
+        left_modules=modules["left"],
+        pad_boxes=pads,
+        housing=housing,
+        force_max=force_max,
+        required_force=required,
+        mu=mu,
+        torsional_mu=torsion,
+        safety=float(settings.get("safety", 2.0)),
+        kind=str(grasp.get("kind", "")),
+        contact_planes=planes,
+        configuration=str(entry.get("configuration", "")),
+        units=units,
+    )
+
+
+def _read_part(path: str, entry: dict, settings: dict, where: str):
+    from fingerplan.geometry.mesh import load_part
+
+    if not path:
+        raise CellError("file_missing", "the plan names no part file", where)
+    if not Path(path).is_file():
+        raise CellError("file_missing", f"the part file {path} is missing", where)
+    digest = file_sha256(path)
+    recorded = entry.get("file_sha256")
+    if recorded and recorded != digest:
+        raise CellError(
+            "file_changed",
+            f"the part file {path} changed since planning (sha256 differs); plan it again",
+            where,
+        )
+    try:
+        part = load_part(
+            path,
+            units=settings.get("units", "mm"),
+            density=float(settings.get("density", 2.7)),
+            max_faces=int(settings.get("max_faces", 200_000)),
+            max_load_faces=int(settings.get("max_load_faces", 5_000_000)),
+        )
+    except FingerplanError as error:
+        raise CellError(
+            "unreadable", f"the part file cannot be read: {error.message}", where
+        ) from None
+    return part.mesh, digest

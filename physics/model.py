@@ -1,0 +1,431 @@
+"""The MuJoCo model of one grasp, built with ``mujoco.MjSpec`` from a :class:`~.cell.Cell`.
+
+Bodies (MuJoCo works in metres; the world frame is the plan's gripper frame G at the nominal
+grasp, so gravity points along +z)::
+
+    world
+    |- gripper      static, at the placement error's inverse (identity when nominal):
+    |  |              the housing box
+    |  |- jaw_right slide joint along the gripper's +x, the right finger's module boxes
+    |  '- jaw_left  slide joint along -x, the left finger's boxes; coupled to jaw_right
+    |- table        slide joint along the gripper's z, moved kinematically
+    '- part         free joint: the convex pieces, the plan's mass, centre of mass and
+                    the mesh's inertia
+
+Each jaw's joint coordinate is its opening beyond the grasp (0 at ``jaw_x``), driven by a
+force actuator with half the gripping force; an equality constraint keeps the two openings
+equal. Names: geoms ``part/<i>``, ``right/<slot>/<module>``, ``left/...``, ``housing``,
+``table``. :class:`CellModel` says which geom is what, and where the pads are.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from .cell import Cell
+from .decompose import clip_hulls
+from .settings import G_MM, PhysicsSettings
+
+__all__ = [
+    "LOADS",
+    "M_PER_MM",
+    "Case",
+    "CellModel",
+    "build_spec",
+    "build_model",
+    "placement_offset",
+]
+
+M_PER_MM = 1e-3
+
+LOADS = ("shake", "claim", "gravity")
+"""Load profiles after the lift (see :class:`Case`)."""
+
+TABLE_MASS = 100.0  # kg: the table is moved kinematically; its mass only weights the solve
+TABLE_HALF = (0.3, 0.3, 0.005)  # m
+PAD_DEPTH = 1.0  # mm: the pad geom reaches this far from the face into its module
+
+ROLE_OTHER, ROLE_PART, ROLE_RIGHT, ROLE_LEFT, ROLE_TABLE, ROLE_HOUSING, ROLE_PAD = range(7)
+
+_INTEGRATORS = {
+    "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
+    "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
+    "euler": mujoco.mjtIntegrator.mjINT_EULER,
+}
+_CONES = {"elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC, "pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL}
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class Case:
+    """One simulated variant of a grasp.
+
+    Attributes
+    ----------
+    name : str
+        ``"nominal"``, ``"required"``, ``"friction"``, ``"y+1"``...
+    force : float
+        Gripping force, the sum of the two jaw forces, N.
+    mu : float
+        Friction coefficient of every contact.
+    offset : (3,) float
+        Placement error of the part relative to the gripper: ``dy``, ``dz`` (mm) and a
+        rotation about x (degrees) about the pads' centre.
+    loads : str
+        ``"shake"``: gravity, then +-``extra_g`` along x, y and z in turn; ``"claim"``:
+        the plan's load cases, ``safety`` times the weight along +-x, +-y, +-z in turn;
+        ``"gravity"``: gravity alone after the lift.
+    """
+
+    name: str
+    force: float
+    mu: float
+    offset: tuple = (0.0, 0.0, 0.0)
+    loads: str = "shake"
+
+    def __post_init__(self):
+        if not (np.isfinite(self.force) and self.force > 0):
+            raise ValueError(f"case {self.name}: force must be positive, got {self.force!r}")
+        if not (np.isfinite(self.mu) and self.mu > 0):
+            raise ValueError(f"case {self.name}: mu must be positive, got {self.mu!r}")
+        if self.loads not in LOADS:
+            raise ValueError(f"case {self.name}: loads must be one of {', '.join(LOADS)}")
+        object.__setattr__(self, "offset", tuple(float(v) for v in self.offset))
+
+    def to_dict(self) -> dict:
+        """Return the case's definition for plan.json."""
+        return {
+            "force": round(float(self.force), 6),
+            "mu": round(float(self.mu), 6),
+            "offset": {"y_mm": self.offset[0], "z_mm": self.offset[1], "rx_deg": self.offset[2]},
+            "loads": self.loads,
+        }
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class CellModel:
+    """A compiled grasp model and what its parts are.
+
+    Attributes
+    ----------
+    spec : mujoco.MjSpec
+    model : mujoco.MjModel
+    case : Case
+    part_body, gripper_body : int
+    part_qpos, part_qvel : int
+        Addresses of the part's free joint.
+    jaw_qpos, jaw_qvel : (2,) int
+        Right and left jaw joints.
+    table_qpos, table_qvel : int
+    roles : (ngeom,) int
+        ``ROLE_*`` of every geom.
+    pad_geoms : (2,) int
+        The right and left pad geoms.
+    pre_opening : float
+        Jaw opening at the pre-grasp, m.
+    descent : float
+        How far the table starts below its grasp position, m.
+    gripper_pose : (4, 4) float
+        Gripper body in the world, m.
+    """
+
+    spec: object
+    model: object
+    case: Case
+    part_body: int
+    gripper_body: int
+    part_qpos: int
+    part_qvel: int
+    jaw_qpos: np.ndarray
+    jaw_qvel: np.ndarray
+    table_qpos: int
+    table_qvel: int
+    roles: np.ndarray
+    pad_geoms: np.ndarray
+    pre_opening: float
+    descent: float
+    gripper_pose: np.ndarray
+
+    def geom_label(self, geom: int) -> str:
+        """Return a geom's name (``"right/2/B_2"``, ``"table"``...)."""
+        return mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_GEOM, geom) or f"geom {geom}"
+
+
+def placement_offset(cell: Cell, offset) -> np.ndarray:
+    """Return the placement error as a transform of the part in G, (4, 4) mm.
+
+    A rotation ``rx`` (degrees) about the x axis through the pads' centre, then a
+    translation ``(0, dy, dz)``.
+    """
+    dy, dz, rx = (float(v) for v in offset)
+    centre = cell.pad_boxes.reshape(2, 3, 2).mean(axis=(0, 2))
+    centre[0] = 0.0
+    angle = np.radians(rx)
+    c, s = np.cos(angle), np.sin(angle)
+    rot = np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+    out = np.eye(4)
+    out[:3, :3] = rot
+    out[:3, 3] = centre - rot @ centre + np.array([0.0, dy, dz])
+    return out
+
+
+def _quat(rotation) -> np.ndarray:
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, np.ascontiguousarray(rotation, dtype=float).reshape(9))
+    return q
+
+
+def _box_geom(body, name, box_mm, settings, friction, rgba, offset_x=0.0):
+    box = np.asarray(box_mm, dtype=float) * M_PER_MM
+    lo, hi = box[::2], box[1::2]
+    centre = (lo + hi) / 2
+    centre[0] += offset_x
+    return body.add_geom(
+        name=name,
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=(hi - lo) / 2,
+        pos=centre,
+        friction=friction,
+        condim=settings.condim,
+        solref=settings.solref,
+        solimp=settings.solimp,
+        rgba=rgba,
+        density=0.0,
+    )
+
+
+def build_spec(
+    cell: Cell,
+    hulls,
+    case: Case,
+    settings: PhysicsSettings | None = None,
+    inset_mm: float = 0.1,
+) -> tuple[mujoco.MjSpec, dict]:
+    """Build the grasp's model specification (uncompiled).
+
+    Parameters
+    ----------
+    cell : Cell
+    hulls : sequence of (k, 3) float
+        Convex pieces of the part, file frame, mm (see :mod:`.decompose`).
+    case : Case
+    settings : PhysicsSettings, optional
+    inset_mm : float
+        Module faces are set back by this (the plan's ``contact_tolerance``), mm.
+
+    Returns
+    -------
+    spec : mujoco.MjSpec
+    info : dict
+        ``pre_opening`` m, ``descent`` m, ``gripper_pose`` (4, 4) m.
+    """
+    settings = settings or PhysicsSettings()
+    hulls = clip_hulls(hulls, cell.contact_planes, cell.vertices)
+    spec = mujoco.MjSpec()
+    spec.modelname = f"fingerplan-{cell.name}"
+    opt = spec.option
+    opt.timestep = settings.timestep
+    opt.gravity = [0.0, 0.0, G_MM * M_PER_MM]
+    opt.cone = _CONES[settings.cone]
+    opt.impratio = settings.impratio
+    opt.noslip_iterations = settings.noslip_iterations
+    opt.iterations = settings.iterations
+    opt.tolerance = settings.tolerance
+    opt.integrator = _INTEGRATORS[settings.integrator]
+    opt.solver = mujoco.mjtSolver.mjSOL_NEWTON
+    # A NaN must reach us (and be reported), not be reset silently.
+    opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
+    spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
+    torsion = max(cell.torsional_mu, settings.torsion_floor) * M_PER_MM
+    friction = [case.mu, torsion, 1e-5]
+
+    # The placement error E moves the part relative to the gripper. The world is the part's
+    # and the table's nominal frame (G at the plan's grasp, gravity along +z); the gripper
+    # sits at E's inverse, so the part is at E @ part_to_gripper relative to it.
+    error = placement_offset(cell, case.offset)
+    gripper_pose = _scaled(np.linalg.inv(error))
+    world = spec.worldbody
+    world.add_light(name="key", pos=[0.15, -0.3, -0.3], dir=[-0.4, 0.8, 0.6], diffuse=[0.8] * 3)
+    world.add_light(name="fill", pos=[-0.2, 0.2, -0.4], dir=[0.4, -0.4, 0.8], diffuse=[0.4] * 3)
+    gripper = world.add_body(
+        name="gripper", pos=gripper_pose[:3, 3], quat=_quat(gripper_pose[:3, :3])
+    )
+    _box_geom(gripper, "housing", cell.housing, settings, friction, [0.25, 0.4, 0.7, 1])
+
+    half_force = case.force / 2.0
+    jaw_mass = half_force / (settings.jaw_acceleration * M_PER_MM)
+    damping = half_force / (settings.closing_speed * M_PER_MM)
+    low = (cell.jaw_closed_x - cell.jaw_x) * M_PER_MM
+    high = (cell.jaw_open_x - cell.jaw_x) * M_PER_MM
+    for side, axis, boxes, modules in (
+        ("right", 1.0, cell.right_boxes, cell.right_modules),
+        ("left", -1.0, cell.left_boxes, cell.left_modules),
+    ):
+        jaw = gripper.add_body(name=f"jaw_{side}")
+        jaw.explicitinertial = True
+        jaw.mass = jaw_mass
+        jaw.inertia = [jaw_mass * 1e-4] * 3
+        jaw.add_joint(
+            name=f"jaw_{side}",
+            type=mujoco.mjtJoint.mjJNT_SLIDE,
+            axis=[axis, 0.0, 0.0],
+            range=[low, high],
+            limited=mujoco.mjtLimited.mjLIMITED_TRUE,
+            damping=damping,
+        )
+        for k, (box, module) in enumerate(zip(boxes, modules, strict=True)):
+            # Module faces are set back by the planner's contact tolerance, as the planner
+            # sets them back: a face flush with the pad touches the part only through it.
+            inset = np.asarray(box, dtype=float).copy()
+            inset[::2] += inset_mm
+            inset[1::2] -= inset_mm
+            _box_geom(jaw, f"{side}/{k}/{module}", inset, settings, friction, [0.6, 0.6, 0.62, 1])
+        # The pad: the fingertip's pad rectangle, reaching from the face into the module.
+        pad = np.asarray(cell.pad_boxes[0 if side == "right" else 1], dtype=float).copy()
+        if side == "right":
+            pad[1] = pad[0] + PAD_DEPTH
+        else:
+            pad[0] = pad[1] - PAD_DEPTH
+        _box_geom(jaw, f"{side}/pad", pad, settings, friction, [0.85, 0.25, 0.2, 1])
+        spec.add_actuator(
+            name=f"jaw_{side}",
+            target=f"jaw_{side}",
+            trntype=mujoco.mjtTrn.mjTRN_JOINT,
+            gainprm=[1.0] + [0.0] * 9,
+            ctrllimited=mujoco.mjtLimited.mjLIMITED_FALSE,
+        )
+    spec.add_equality(
+        name="jaws_synchronous",
+        type=mujoco.mjtEq.mjEQ_JOINT,
+        name1="jaw_left",
+        name2="jaw_right",
+        data=[0.0, 1.0] + [0.0] * (mujoco.mjNEQDATA - 2),  # left = 0 + 1 * right
+        solref=[2 * settings.timestep, 1.0],
+    )
+    spec.add_exclude(bodyname1="gripper", bodyname2="jaw_right")
+    spec.add_exclude(bodyname1="gripper", bodyname2="jaw_left")
+
+    # The part and the table, at the grasp; both start the descent lower by `descent`.
+    points = np.concatenate([np.asarray(h, dtype=float) for h in hulls])
+    in_world = points @ cell.part_to_gripper[:3, :3].T + cell.part_to_gripper[:3, 3]
+    in_gripper = in_world @ error[:3, :3].T + error[:3, 3]
+    # The table touches the pieces' lowest point (they may bulge past the mesh a little).
+    table_z = float(in_world[:, 2].max())
+    reach = max(float(cell.right_boxes[:, 5].max()), float(cell.left_boxes[:, 5].max()))
+    descent = max(0.0, reach - float(in_gripper[:, 2].min()) + settings.descent_clearance)
+    axis = gripper_pose[:3, 2]
+
+    table = world.add_body(name="table", pos=[0.0, 0.0, table_z * M_PER_MM])
+    table.explicitinertial = True
+    table.mass = TABLE_MASS
+    table.inertia = [TABLE_MASS * 0.01] * 3
+    table.add_joint(name="table", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=axis)
+    table.add_geom(
+        name="table",
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=TABLE_HALF,
+        pos=[0.0, 0.0, TABLE_HALF[2]],
+        friction=friction,
+        condim=settings.condim,
+        solref=settings.solref,
+        solimp=settings.solimp,
+        rgba=[0.75, 0.72, 0.65, 1],
+    )
+
+    part_to_world = _scaled(cell.part_to_gripper)
+    part = world.add_body(name="part", pos=part_to_world[:3, 3], quat=_quat(part_to_world[:3, :3]))
+    part.add_freejoint(name="part")
+    part.explicitinertial = True
+    part.mass = cell.mass
+    part.ipos = cell.center_of_mass * M_PER_MM
+    inertia = cell.inertia * M_PER_MM**2
+    part.fullinertia = [
+        inertia[0, 0], inertia[1, 1], inertia[2, 2], inertia[0, 1], inertia[0, 2], inertia[1, 2]
+    ]  # fmt: skip
+    for i, hull in enumerate(hulls):
+        spec.add_mesh(name=f"part_{i}", uservert=(np.asarray(hull, float) * M_PER_MM).ravel())
+        part.add_geom(
+            name=f"part/{i}",
+            type=mujoco.mjtGeom.mjGEOM_MESH,
+            meshname=f"part_{i}",
+            friction=friction,
+            condim=settings.condim,
+            solref=settings.solref,
+            solimp=settings.solimp,
+            rgba=[0.95, 0.6, 0.2, 1],
+            density=0.0,
+        )
+    world.add_camera(
+        name="side",
+        pos=[0.0, -0.28, -0.02],
+        xyaxes=[1, 0, 0, 0, 0, -1],
+    )
+    info = {
+        "pre_opening": (cell.pre_jaw_x - cell.jaw_x) * M_PER_MM,
+        "descent": descent * M_PER_MM,
+        "gripper_pose": gripper_pose,
+    }
+    return spec, info
+
+
+def _scaled(transform) -> np.ndarray:
+    out = np.array(transform, dtype=float)
+    out[:3, 3] *= M_PER_MM
+    return out
+
+
+def build_model(
+    cell: Cell, hulls, case: Case, settings: PhysicsSettings | None = None
+) -> CellModel:
+    """Build and compile the grasp's model.
+
+    Raises
+    ------
+    ValueError
+        When MuJoCo refuses to compile it (the message says why).
+    """
+    spec, info = build_spec(cell, hulls, case, settings)
+    try:
+        model = spec.compile()
+    except Exception as error:  # noqa: BLE001 - MuJoCo raises ValueError or its own types
+        raise ValueError(f"MuJoCo cannot compile the grasp model: {error}") from None
+    roles = np.full(model.ngeom, ROLE_OTHER, dtype=np.int8)
+    for g in range(model.ngeom):
+        name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) or ""
+        if name.startswith("part/"):
+            roles[g] = ROLE_PART
+        elif name in ("right/pad", "left/pad"):
+            roles[g] = ROLE_PAD
+        elif name.startswith("right/"):
+            roles[g] = ROLE_RIGHT
+        elif name.startswith("left/"):
+            roles[g] = ROLE_LEFT
+        elif name == "table":
+            roles[g] = ROLE_TABLE
+        elif name == "housing":
+            roles[g] = ROLE_HOUSING
+    pads = np.array(
+        [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"{s}/pad") for s in ("right", "left")]
+    )
+    joint = {n: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, n) for n in
+             ("part", "jaw_right", "jaw_left", "table")}  # fmt: skip
+    return CellModel(
+        spec=spec,
+        model=model,
+        case=case,
+        part_body=mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "part"),
+        gripper_body=mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "gripper"),
+        part_qpos=int(model.jnt_qposadr[joint["part"]]),
+        part_qvel=int(model.jnt_dofadr[joint["part"]]),
+        jaw_qpos=np.array([model.jnt_qposadr[joint[n]] for n in ("jaw_right", "jaw_left")]),
+        jaw_qvel=np.array([model.jnt_dofadr[joint[n]] for n in ("jaw_right", "jaw_left")]),
+        table_qpos=int(model.jnt_qposadr[joint["table"]]),
+        table_qvel=int(model.jnt_dofadr[joint["table"]]),
+        roles=roles,
+        pad_geoms=pads,
+        pre_opening=float(info["pre_opening"]),
+        descent=float(info["descent"]),
+        gripper_pose=info["gripper_pose"],
+    )

@@ -1,0 +1,203 @@
+"""Settings of a grasp simulation: the contact model, the motion, and the verdict's thresholds.
+
+Lengths in mm, times in s, accelerations in mm/s^2 unless a name says otherwise (MuJoCo's own
+parameters, ``solref`` and ``solimp``, keep MuJoCo's units: s and m). Why each value:
+
+* **Elliptic cones, condim 4** (``cone``, ``condim``): the friction cone
+  ``||f_t|| <= mu f_n`` exactly as the holding program states it, plus torsional friction
+  about the contact normal sharing the same budget (``(f_t / mu)^2 + (tau / mu_t)^2 <=
+  f_n^2``), which a point or line contact of a real pad has and the holding program's soft
+  contacts model. No rolling friction (condim 6): a rigid pad resists no rolling.
+* **noslip** (``noslip_iterations``): MuJoCo's contacts are soft, and so is its friction:
+  without the noslip post-processing a part held well inside its friction cone still creeps
+  at a speed proportional to the load. The noslip pass solves the friction forces again
+  without that softness, so a part that holds does not creep and one that slips does.
+* **impratio** 1: with noslip the friction needs no extra stiffness; a larger impratio makes
+  the normal/friction blend of the elliptic solve tighter but was measured to change no
+  verdict.
+* **solref** ``(0.002 s, 1)``: contact time constant 2 ms (4 time steps, the stability limit is
+  2), critically damped: stiff enough that a 600 N squeeze sinks a pad well under 0.1 mm
+  into the part. **solimp** ``(0.95, 0.99, 0.0005 m)``: impedance from 0.95 at first touch
+  to 0.99 at 0.5 mm penetration.
+* **Time step** 0.5 ms, implicit-in-velocity integration (``implicitfast``), Newton solver:
+  the validation cases (a 30 mm aluminium cube: holds at 100 N, drops at 0.1 N, threshold
+  within 2 % of ``m g / mu``) agree at 0.25 ms and 0.5 ms; 1 ms drifts.
+* **Jaws**: each jaw is force-driven with half the gripping force (the gripping force is the
+  sum of the jaw forces, as in :mod:`fingerplan.solvers.holding`) and coupled to the other
+  by an equality constraint (parallel grippers move their jaws synchronously), so the sum of
+  the two pads' normal forces is the gripping force, as in the holding program. The jaw's
+  inertia (drive and finger) is ``F / 2 / jaw_acceleration`` and its damping
+  ``F / 2 / closing_speed``, so that every force closes at the same speed: the closing
+  dynamics do not depend on the force being tested.
+* **Thresholds**: a part **holds** when, after the jaws have closed, it moves less than
+  ``slip_mm`` and turns less than ``slip_deg`` relative to the fingertips through the lift,
+  every acceleration and the hold, and both pads still touch it; it **drops** when it moves
+  more than ``drop_mm`` or a pad loses it; in between it **slips**.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+__all__ = ["PhysicsSettings", "Thresholds"]
+
+G_MM = 9810.0
+"""Standard gravity, mm/s^2."""
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class Thresholds:
+    """When a simulated grasp holds, slips or drops.
+
+    Attributes
+    ----------
+    slip_mm : float
+        Largest translation of the part relative to the fingertips that still holds, mm.
+    slip_deg : float
+        Largest rotation that still holds, degrees.
+    drop_mm : float
+        A translation beyond this (or a pad losing contact) is a drop, mm.
+    """
+
+    slip_mm: float = 0.5
+    slip_deg: float = 2.0
+    drop_mm: float = 5.0
+
+    def __post_init__(self):
+        for name in ("slip_mm", "slip_deg", "drop_mm"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a positive number, got {value!r}")
+        if self.drop_mm < self.slip_mm:
+            raise ValueError("drop_mm must be at least slip_mm")
+
+    def verdict(self, slip_mm: float, slip_deg: float, pads_touch: bool) -> str:
+        """Return ``"holds"``, ``"slips"`` or ``"drops"`` for measured slip and contact."""
+        if not (math.isfinite(slip_mm) and math.isfinite(slip_deg)):
+            return "drops"
+        if slip_mm > self.drop_mm or not pads_touch:
+            return "drops"
+        if slip_mm > self.slip_mm or slip_deg > self.slip_deg:
+            return "slips"
+        return "holds"
+
+    def to_dict(self) -> dict:
+        """Return the thresholds for plan.json."""
+        return asdict(self)
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class PhysicsSettings:
+    """Contact model and motion of a grasp simulation (see the module docstring for why).
+
+    Attributes
+    ----------
+    timestep : float
+        s.
+    cone : str
+        ``"elliptic"`` or ``"pyramidal"``.
+    condim : int
+        3 (sliding), 4 (and torsion) or 6 (and rolling).
+    solref : (2,) float
+        MuJoCo's contact time constant (s) and damping ratio.
+    solimp : (5,) float
+        MuJoCo's impedance ``dmin, dmax, width (m), midpoint, power``.
+    impratio : float
+    noslip_iterations : int
+    iterations : int
+        Newton iterations per step at most.
+    tolerance : float
+    integrator : str
+        ``"implicitfast"``, ``"implicit"`` or ``"euler"``.
+    closing_speed : float
+        Free closing speed of each jaw, mm/s.
+    jaw_acceleration : float
+        Acceleration of a free jaw under its force, mm/s^2 (sets the jaw's inertia).
+    descent_clearance : float
+        The part starts this far below the fingertips, mm.
+    descent_acceleration : float
+        Peak acceleration of the descent, mm/s^2 (below g, so the part stays on the table).
+    lift : float
+        How far the table drops away after closing, mm.
+    extra_g : float
+        The extra acceleration of the shake phases, in g.
+    ramp, dwell : float
+        Each acceleration rises over ``ramp``, stays ``dwell`` and falls over ``ramp``, s.
+    settle, hold : float
+        Rest before the descent and hold at the end, s.
+    max_close_time : float
+        Closing ends when the jaws stop, or after this, s.
+    max_part_speed : float
+        A part faster than this, mm/s, means the simulation went unstable.
+    torsion_floor : float
+        Torsional friction of contacts the plan gives none (flat contacts, whose patch
+        resists torsion through its several contact points), mm.
+    """
+
+    timestep: float = 0.0005
+    cone: str = "elliptic"
+    condim: int = 4
+    solref: tuple = (0.001, 1.0)
+    solimp: tuple = (0.9999, 0.9999, 0.001, 0.5, 2.0)
+    impratio: float = 1.0
+    noslip_iterations: int = 10
+    iterations: int = 100
+    tolerance: float = 1e-10
+    integrator: str = "implicitfast"
+    closing_speed: float = 100.0
+    jaw_acceleration: float = 20_000.0
+    descent_clearance: float = 2.0
+    descent_acceleration: float = 4_000.0
+    lift: float = 10.0
+    extra_g: float = 1.0
+    ramp: float = 0.04
+    dwell: float = 0.1
+    settle: float = 0.03
+    hold: float = 0.15
+    max_close_time: float = 1.0
+    max_part_speed: float = 20_000.0
+    torsion_floor: float = 0.01
+
+    def __post_init__(self):
+        positive = (
+            "timestep", "impratio", "tolerance", "closing_speed", "jaw_acceleration",
+            "descent_acceleration", "lift", "ramp", "dwell", "settle", "hold",
+            "max_close_time", "max_part_speed", "torsion_floor",
+        )  # fmt: skip
+        for name in positive:
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a positive number, got {value!r}")
+        if self.cone not in ("elliptic", "pyramidal"):
+            raise ValueError(f"cone must be 'elliptic' or 'pyramidal', got {self.cone!r}")
+        if self.condim not in (3, 4, 6):
+            raise ValueError(f"condim must be 3, 4 or 6, got {self.condim!r}")
+        if self.integrator not in ("implicitfast", "implicit", "euler"):
+            raise ValueError(f"unknown integrator {self.integrator!r}")
+        if self.solref[0] < 2 * self.timestep:
+            raise ValueError("solref's time constant must be at least two time steps")
+        if self.extra_g < 0 or self.descent_clearance < 0 or self.noslip_iterations < 0:
+            raise ValueError("extra_g, descent_clearance and noslip_iterations must be >= 0")
+        object.__setattr__(self, "solref", tuple(float(v) for v in self.solref))
+        object.__setattr__(self, "solimp", tuple(float(v) for v in self.solimp))
+
+    def to_dict(self) -> dict:
+        """Return the settings for plan.json."""
+        out = asdict(self)
+        out["solref"] = list(self.solref)
+        out["solimp"] = list(self.solimp)
+        return out
+
+    @classmethod
+    def from_dict(cls, data: dict) -> PhysicsSettings:
+        """Return settings from :meth:`to_dict`'s output (unknown keys are refused)."""
+        known = set(cls.__dataclass_fields__)
+        unknown = set(data) - known
+        if unknown:
+            raise ValueError(f"unknown physics settings {sorted(unknown)}")
+        values = dict(data)
+        for key in ("solref", "solimp"):
+            if key in values:
+                values[key] = tuple(values[key])
+        return cls(**values)
