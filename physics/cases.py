@@ -26,7 +26,6 @@ import time
 from dataclasses import dataclass
 
 import mujoco
-import numpy as np
 
 from .cell import Cell, CellError, read_cell
 from .decompose import DecompositionError, DecompositionSettings, decompose

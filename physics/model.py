@@ -311,8 +311,8 @@ def build_spec(
     points = np.concatenate([np.asarray(h, dtype=float) for h in hulls])
     in_world = points @ cell.part_to_gripper[:3, :3].T + cell.part_to_gripper[:3, 3]
     in_gripper = in_world @ error[:3, :3].T + error[:3, 3]
-    # The table touches the pieces' lowest point (they may bulge past the mesh a little).
-    table_z = float(in_world[:, 2].max())
+    # The table is the plan's, or lower where the pieces bulge past the mesh.
+    table_z = max(cell.table_z, float(in_world[:, 2].max()))
     reach = max(float(cell.right_boxes[:, 5].max()), float(cell.left_boxes[:, 5].max()))
     descent = max(0.0, reach - float(in_gripper[:, 2].min()) + settings.descent_clearance)
     axis = gripper_pose[:3, 2]

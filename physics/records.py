@@ -9,6 +9,7 @@ A part's ``simulation`` entry of plan.json (:meth:`PartSimulation.to_dict`)::
      "cases": {name: {"force", "mu", "offset", "loads", "verdict", "reason",
                       "slip_mm", "slip_deg", "final_slip_mm", "final_slip_deg",
                       "phases": {phase: [mm, deg]}, "pads_touch", "other_contacts": [...],
+                      "finger_contacts": [...],
                       "steps", "simulated_seconds", "seconds"}},
      "robustness": {"position_mm": x, "rotation_deg": x, "held": [...], "tested": [...]}}
 
@@ -90,8 +91,10 @@ class CaseResult:
     pads_touch : bool
         Both pads touch the part at the end.
     other_contacts : tuple of dict
-        Contacts of the part with anything but the pads (the table only after the lift):
-        ``{"with": geom name, "phases": [...], "max_force": N}``.
+        Contacts of the part with anything but the pads' faces (the table only after the
+        lift): ``{"with": geom name, "phases": [...], "max_force": N}``.
+    finger_contacts : tuple of dict
+        Contacts of the fingers with the table, in the same form.
     steps : int
     simulated_seconds, seconds : float
         Simulated and wall time.
@@ -109,6 +112,7 @@ class CaseResult:
     phases: dict = field(default_factory=dict)
     pads_touch: bool = False
     other_contacts: tuple = ()
+    finger_contacts: tuple = ()
     steps: int = 0
     simulated_seconds: float = 0.0
     seconds: float = 0.0
@@ -136,6 +140,7 @@ class CaseResult:
             "phases": {k: [_r(a), _r(b)] for k, (a, b) in self.phases.items()},
             "pads_touch": bool(self.pads_touch),
             "other_contacts": [dict(c) for c in self.other_contacts],
+            "finger_contacts": [dict(c) for c in self.finger_contacts],
             "steps": int(self.steps),
             "simulated_seconds": _r(self.simulated_seconds, 4),
             "seconds": _r(self.seconds, 4),

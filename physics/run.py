@@ -20,8 +20,10 @@ Phases (all times from :class:`~.settings.PhysicsSettings`):
 
 Measured every 2 ms: the part's translation (centre of mass, mm) and rotation (degrees)
 relative to the fingertips since closing, per phase; every contact of the part with
-anything but the pads (the table only from the end of the lift on), with its largest
-normal force; whether both pads still touch it at the end. A NaN state, a MuJoCo warning
+anything but the pads' faces (a pad's edge or end face counts as another contact, the table
+only from the end of the lift on), and every contact of the fingers with the table, each
+with its phases and largest normal force; whether both pads still touch the part at the
+end. A NaN state, a MuJoCo warning
 or a part faster than ``max_part_speed`` ends the case as ``unstable``.
 """
 
@@ -36,8 +38,10 @@ import numpy as np
 from .cell import Cell
 from .model import (
     M_PER_MM,
+    ROLE_LEFT,
     ROLE_PAD,
     ROLE_PART,
+    ROLE_RIGHT,
     ROLE_TABLE,
     Case,
     CellModel,
@@ -59,6 +63,8 @@ STOP_SECONDS = 0.01
 
 _AXES = {"+x": (0, 1.0), "-x": (0, -1.0), "+y": (1, 1.0), "-y": (1, -1.0), "+z": (2, 1.0),
          "-z": (2, -1.0)}  # fmt: skip
+_FINGER = (ROLE_PAD, ROLE_RIGHT, ROLE_LEFT)
+_FACE_COS = math.cos(math.radians(45.0))  # a pad contact within 45 deg of the pad normal
 PHASES = ("settle", "descent", "closing", "lift", *_AXES, "hold")
 
 _WARNINGS = (
@@ -114,6 +120,7 @@ class _Run:
         self.g = G_MM * M_PER_MM
         self.half_force = cm.case.force / 2.0
         self.every = max(1, round(SAMPLE_SECONDS / settings.timestep))
+        self.max_speed = settings.max_part_speed * M_PER_MM
         self.grip_rot = cm.gripper_pose[:3, :3]
         self.grip_pos = cm.gripper_pose[:3, 3]
         self.ref = None  # (com in gripper frame, rotation in gripper frame)
@@ -121,6 +128,7 @@ class _Run:
         self.phase = 0
         self.steps = 0
         self.others = {}
+        self.fingers = {}
         self.pads_touch = (False, False)
         self.table_q = cm.descent
         self.table_v = 0.0
@@ -150,10 +158,13 @@ class _Run:
         mujoco.mj_step(m, d)
         self.steps += 1
         v = d.qvel[cm.part_qvel : cm.part_qvel + 3]
-        if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
+        speed = math.sqrt(float(v @ v))
+        if not math.isfinite(speed) or (
+            self.steps % self.every == 0
+            and not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all())
+        ):
             raise _Unstable(f"the state became NaN at t = {d.time:.3f} s ({PHASES[self.phase]})")
-        speed = float(np.linalg.norm(v))
-        if speed > self.settings.max_part_speed * M_PER_MM:
+        if speed > self.max_speed:
             raise _Unstable(
                 f"the part reached {speed:.3g} m/s at t = {d.time:.3f} s "
                 f"({PHASES[self.phase]}): energy blow-up"
@@ -175,6 +186,15 @@ class _Run:
         rot = self.grip_rot.T @ d.xmat[cm.part_body].reshape(3, 3)
         return com, rot
 
+    def note(self, store: dict, label: str, contact: int):
+        """Record a contact under ``label``: the phase and the largest normal force."""
+        mujoco.mj_contactForce(self.m, self.d, contact, self.force)
+        entry = store.setdefault(label, {"with": label, "phases": [], "max_force": 0.0})
+        name = PHASES[self.phase]
+        if name not in entry["phases"]:
+            entry["phases"].append(name)
+        entry["max_force"] = max(entry["max_force"], abs(float(self.force[0])))
+
     def set_reference(self):
         self.ref = self.part_in_gripper()
 
@@ -194,29 +214,35 @@ class _Run:
         self.phase_of.append(self.phase)
         after_lift = self.phase > PHASES.index("lift")
         touching = [False, False]
-        roles = cm.roles
-        for i in range(d.ncon):
-            contact = d.contact[i]
-            g1, g2 = int(contact.geom1), int(contact.geom2)
-            if roles[g1] == ROLE_PART:
-                other = g2
-            elif roles[g2] == ROLE_PART:
-                other = g1
-            else:
-                continue
-            role = roles[other]
-            if role == ROLE_PAD:
-                touching[0 if other == cm.pad_geoms[0] else 1] = True
-                continue
-            if role == ROLE_TABLE and not after_lift:
-                continue
-            mujoco.mj_contactForce(self.m, d, i, self.force)
-            label = cm.geom_label(other)
-            entry = self.others.setdefault(label, {"with": label, "phases": [], "max_force": 0.0})
-            name = PHASES[self.phase]
-            if name not in entry["phases"]:
-                entry["phases"].append(name)
-            entry["max_force"] = max(entry["max_force"], abs(float(self.force[0])))
+        if d.ncon:
+            contacts = d.contact
+            geoms = np.asarray(contacts.geom)
+            roles = self.cm.roles[geoms]
+            part = roles == ROLE_PART
+            involved = part.any(axis=1)
+            other = np.where(part[:, 0], geoms[:, 1], geoms[:, 0])
+            other_role = self.cm.roles[other]
+            # Only a contact across a pad's face is the pad gripping; one on its edge or end
+            # face is the fingertip running into the part.
+            normal = np.asarray(contacts.frame)[:, :3]
+            across = np.abs(normal @ self.grip_rot[:, 0]) >= _FACE_COS
+            on_pad = involved & (other_role == ROLE_PAD) & across
+            for side in (0, 1):
+                touching[side] = bool(np.any(on_pad & (other == cm.pad_geoms[side])))
+            quiet = on_pad | (involved & (other_role == ROLE_TABLE) & (not after_lift))
+            fingers = (
+                ~involved & np.isin(roles, _FINGER).any(axis=1) & (roles == ROLE_TABLE).any(axis=1)
+            )
+            for i in np.flatnonzero((involved & ~quiet) | fingers):
+                if involved[i]:
+                    label = cm.geom_label(int(other[i]))
+                    if other_role[i] == ROLE_PAD:
+                        label += " (edge)"
+                    self.note(self.others, label, int(i))
+                else:
+                    g1, g2 = (int(g) for g in geoms[i])
+                    finger = g1 if self.cm.roles[g1] in _FINGER else g2
+                    self.note(self.fingers, cm.geom_label(finger) + " on the table", int(i))
         self.pads_touch = tuple(touching)
         if self.observer is not None:
             self.observer(d.time, PHASES[self.phase], self.m, d)
@@ -245,6 +271,9 @@ def _result(run: _Run, case: Case, verdict: str, reason: str, start: float, trac
         pads_touch=bool(all(run.pads_touch)),
         other_contacts=tuple(
             {**c, "max_force": round(c["max_force"], 6)} for c in run.others.values()
+        ),
+        finger_contacts=tuple(
+            {**c, "max_force": round(c["max_force"], 6)} for c in run.fingers.values()
         ),
         steps=run.steps,
         simulated_seconds=float(run.d.time),
