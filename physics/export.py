@@ -160,7 +160,7 @@ def _box_inertia(size_m, mass) -> np.ndarray:
 
 
 def _part_mesh(plan: dict, entry: dict):
-    """The part's mesh (file frame, mm), mass, centre of mass and inertia (kg mm^2)."""
+    """Return the part entry's cell: mesh (file frame, mm), mass, inertia, grasp pose."""
     from .cell import CellError, read_cell
 
     try:
