@@ -102,6 +102,10 @@ def check_plan(plan, meshes=None, sample: int = 6) -> list:
             if any(b.startswith(f"configuration {cid}:") for b in broken):
                 continue
             problems += _check_part(part, configs[cid], kit, gripper, settings, meshes, sample)
+            if "simulation" in part:
+                from fingerplan.physics.check import check_simulation
+
+                problems += check_simulation(part)
         elif status in ("ungrippable", "failed"):
             if not part.get("reason"):
                 problems.append(f"{where}: {status} without a reason")

@@ -543,6 +543,38 @@ def cmd_check(args) -> int:
     return EXIT_PARTIAL if problems else EXIT_OK
 
 
+# -- simulate and export ---------------------------------------------------------------------
+
+
+def cmd_simulate(args) -> int:
+    """Simulate a plan's grasps in MuJoCo and write the plan with ``simulation`` per part."""
+    from fingerplan.simulate import simulate_command
+
+    cases = [c.strip() for c in args.cases.split(",") if c.strip()]
+    code, lines = simulate_command(
+        args.plan,
+        parts=args.parts,
+        cases=cases,
+        out=args.out,
+        executor=args.executor,
+        force=args.force,
+        figures=args.figures,
+    )
+    stream = sys.stderr if args.out == "-" else sys.stdout
+    for line in lines:
+        stream.write(line + "\n")
+    return code
+
+
+def cmd_export(args) -> int:
+    """Export a configuration as MJCF, URDF or GLB."""
+    from fingerplan.simulate import export_command
+
+    for line in export_command(args.plan, args.config, args.format, args.out, args.part):
+        print(line)
+    return EXIT_OK
+
+
 # -- demo -----------------------------------------------------------------------------------
 
 
@@ -661,6 +693,28 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("plan", help="a plan.json file")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=cmd_check)
+
+    p = sub.add_parser("simulate", help="simulate a plan's grasps in MuJoCo")
+    p.add_argument("plan", help="a plan.json file")
+    p.add_argument("--parts", nargs="+", metavar="PART", help="only these parts")
+    p.add_argument(
+        "--cases",
+        default="nominal,required,friction,placement",
+        help="nominal, required, friction, placement (comma-separated)",
+    )
+    p.add_argument("--force", type=float, help="nominal gripping force, N (default: the max)")
+    p.add_argument("--executor", default="local", help="where parts are simulated")
+    p.add_argument("--out", metavar="FILE", help="write the plan there (default: in place)")
+    p.add_argument("--figures", metavar="DIR", help="slip plots and frame strips there")
+    p.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser("export", help="export a configuration as MJCF, URDF or GLB")
+    p.add_argument("plan", help="a plan.json file")
+    p.add_argument("--config", required=True, help="configuration id (K1, ...)")
+    p.add_argument("--format", required=True, choices=["mjcf", "urdf", "glb"])
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.add_argument("--part", help="also a part the configuration grips, at its grasp")
+    p.set_defaults(func=cmd_export)
 
     p = sub.add_parser("demo", help="plan the paper's workpiece spectrum and write a report")
     p.add_argument("--out", default="fingerplan-demo", metavar="DIR", help="output directory")

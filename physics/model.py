@@ -247,8 +247,9 @@ def build_spec(
     error = placement_offset(cell, case.offset)
     gripper_pose = _scaled(np.linalg.inv(error))
     world = spec.worldbody
-    world.add_light(name="key", pos=[0.15, -0.3, -0.3], dir=[-0.4, 0.8, 0.6], diffuse=[0.8] * 3)
-    world.add_light(name="fill", pos=[-0.2, 0.2, -0.4], dir=[0.4, -0.4, 0.8], diffuse=[0.4] * 3)
+    # Lights on the camera's side (+y), from above (-z is up).
+    world.add_light(name="key", pos=[0.15, 0.3, -0.3], dir=[-0.4, -0.8, 0.6], diffuse=[0.7] * 3)
+    world.add_light(name="fill", pos=[-0.2, 0.2, -0.1], dir=[0.5, -0.7, 0.2], diffuse=[0.3] * 3)
     gripper = world.add_body(
         name="gripper", pos=gripper_pose[:3, 3], quat=_quat(gripper_pose[:3, :3])
     )
