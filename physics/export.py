@@ -237,7 +237,7 @@ def gripper_spec(
                 name=f"{side}/{k}/{module}",
                 type=mujoco.mjtGeom.mjGEOM_BOX,
                 size=(hi - lo) / 2,
-                pos=(lo + hi) / 2 - np.array([sign * closed, 0.0, 0.0]),
+                pos=(lo + hi) / 2,
                 mass=volume_mm3 * module_density * KG_PER_MM3_PER_G_CM3,
                 rgba=[0.85, 0.25, 0.2, 1] if k == cfg.tip_slot else [0.6, 0.6, 0.62, 1],
             )
@@ -265,7 +265,7 @@ def gripper_spec(
         _add_part(spec, world, plan, cfg.part)
         grasp = (float(cfg.part["jaw_x"]) - cfg.jaw_closed_x) * M_PER_MM
         model = spec.compile()
-        qpos = np.zeros(model.nq)
+        qpos = np.array(model.qpos0)  # the part's free joint at its grasp pose
         qpos[:2] = open_q
         spec.add_key(name="open", qpos=qpos.tolist())
         qpos = qpos.copy()
@@ -422,7 +422,7 @@ def urdf_tree(
             fixed = ET.SubElement(robot, "joint", name=f"{name}_mount", type="fixed")
             ET.SubElement(fixed, "parent", link=f"jaw_{side}")
             ET.SubElement(fixed, "child", link=name)
-            _origin(fixed, (lo + hi) / 2 - np.array([sign * closed, 0.0, 0.0]))
+            _origin(fixed, (lo + hi) / 2)
     if cfg.part is not None:
         if plan is None:
             raise ExportError("exporting a part needs the plan", "--part")

@@ -73,6 +73,7 @@ _WARNINGS = (
     mujoco.mjtWarning.mjWARN_BADQVEL,
     mujoco.mjtWarning.mjWARN_CONTACTFULL,
     mujoco.mjtWarning.mjWARN_CNSTRFULL,
+    mujoco.mjtWarning.mjWARN_BADCTRL,
 )
 
 
@@ -170,6 +171,9 @@ class _Run:
                 f"({PHASES[self.phase]}): energy blow-up"
             )
         if self.steps % self.every == 0:
+            warned = self.warnings()
+            if warned:
+                raise _Unstable(f"{warned} at t = {d.time:.3f} s")
             self.sample()
 
     def warnings(self) -> str:
