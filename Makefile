@@ -4,7 +4,7 @@ PYTHON ?= python3
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test lint bench paper clean chromium
+.PHONY: demo test lint bench paper clean chromium gl
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -15,7 +15,7 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	$(VENV)/bin/fingerplan demo
 
-test: $(STAMP) chromium
+test: $(STAMP) chromium gl
 	$(VENV)/bin/ruff check .
 	$(PY) -m pytest -q
 
@@ -28,6 +28,18 @@ chromium:
 	  else echo "chromium is missing and cannot be installed without root or sudo:" \
 	    "the browser test will fail; run: apt-get install -y chromium" >&2; exit 0; fi; \
 	  $$sudo apt-get update && $$sudo env DEBIAN_FRONTEND=noninteractive apt-get install -y chromium; }
+
+# MuJoCo renders grasp frames offscreen through EGL (Mesa's software rasteriser when there
+# is no GPU), or else OSMesa: install Debian's libraries when EGL's Mesa driver is missing.
+gl:
+	@ldconfig -p | grep -q 'libEGL_mesa\.so' || { \
+	  if [ "$$(id -u)" = 0 ]; then sudo=; \
+	  elif command -v sudo >/dev/null 2>&1; then sudo=sudo; \
+	  else echo "EGL (Mesa) is missing and cannot be installed without root or sudo:" \
+	    "frame strips are skipped; run: apt-get install -y libegl1 libegl-mesa0" \
+	    "libgl1-mesa-dri libgbm1 libosmesa6" >&2; exit 0; fi; \
+	  $$sudo apt-get update && $$sudo env DEBIAN_FRONTEND=noninteractive apt-get install -y \
+	    libegl1 libegl-mesa0 libgl1-mesa-dri libgbm1 libosmesa6; }
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

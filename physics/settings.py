@@ -12,16 +12,21 @@ parameters, ``solref`` and ``solimp``, keep MuJoCo's units: s and m). Why each v
   without the noslip post-processing a part held well inside its friction cone still creeps
   at a speed proportional to the load. The noslip pass solves the friction forces again
   without that softness, so a part that holds does not creep and one that slips does.
-* **impratio** 1: with noslip the friction needs no extra stiffness; a larger impratio makes
-  the normal/friction blend of the elliptic solve tighter but was measured to change no
-  verdict.
-* **solref** ``(0.002 s, 1)``: contact time constant 2 ms (4 time steps, the stability limit is
-  2), critically damped: stiff enough that a 600 N squeeze sinks a pad well under 0.1 mm
-  into the part. **solimp** ``(0.95, 0.99, 0.0005 m)``: impedance from 0.95 at first touch
-  to 0.99 at 0.5 mm penetration.
-* **Time step** 0.5 ms, implicit-in-velocity integration (``implicitfast``), Newton solver:
-  the validation cases (a 30 mm aluminium cube: holds at 100 N, drops at 0.1 N, threshold
-  within 2 % of ``m g / mu``) agree at 0.25 ms and 0.5 ms; 1 ms drifts.
+* **impratio** 1: with noslip the friction needs no extra stiffness.
+* **solref** ``(0.001 s, 1)`` and **solimp** ``(0.9999, 0.9999, ...)``: a contact time
+  constant of two time steps (the stability limit), critically damped, at MuJoCo's
+  stiffest impedance from first touch. MuJoCo scales a contact's softness by the inverse
+  mass it moves, so a squeeze that is huge for the part's mass (600 N on a 0.2 g part)
+  sinks the pads into it: with MuJoCo's default impedance (0.9 .. 0.95) a 6 mm sphere sank
+  3 mm; with these settings the spectrum's lightest parts sink at most 0.05 mm at 600 N and
+  the others less than 0.01 mm.
+* **Time step** 0.5 ms, implicit-in-velocity integration (``implicitfast``), Newton solver.
+* **Validation** (``tests/physics/test_validation.py``), a 30 mm aluminium cube gripped at
+  its faces: it holds at 100 N and drops at 0.1 N (mu 0.3), and the threshold gripping
+  force under its weight W found by bisection is W / mu within the bisection's 0.5 % at
+  mu 0.3 and 0.6 and 2 % at mu 0.15; under the plan's load cases (twice the weight along
+  +-x, +-y, +-z) it is the plan's ``required_force`` within 0.5 %. The same threshold at a
+  0.25 ms time step; 4.8 % high without noslip (creep), 1.6 % high with pyramidal cones.
 * **Jaws**: each jaw is force-driven with half the gripping force (the gripping force is the
   sum of the jaw forces, as in :mod:`fingerplan.solvers.holding`) and coupled to the other
   by an equality constraint (parallel grippers move their jaws synchronously), so the sum of
@@ -148,13 +153,13 @@ class PhysicsSettings:
     closing_speed: float = 100.0
     jaw_acceleration: float = 20_000.0
     descent_clearance: float = 2.0
-    descent_acceleration: float = 4_000.0
+    descent_acceleration: float = 5_000.0
     lift: float = 10.0
     extra_g: float = 1.0
-    ramp: float = 0.04
-    dwell: float = 0.1
+    ramp: float = 0.03
+    dwell: float = 0.08
     settle: float = 0.03
-    hold: float = 0.15
+    hold: float = 0.12
     max_close_time: float = 1.0
     max_part_speed: float = 20_000.0
     torsion_floor: float = 0.01
