@@ -18,7 +18,7 @@ Phases (all times from :class:`~.settings.PhysicsSettings`):
    ``required_force`` is computed for);
 6. ``hold``: gravity alone.
 
-Measured every 2 ms: the part's translation (centre of mass, mm) and rotation (degrees)
+Measured every 4 ms: the part's translation (centre of mass, mm) and rotation (degrees)
 relative to the fingertips since closing, per phase; every contact of the part with
 anything but the pads' faces (a pad's edge or end face counts as another contact, the table
 only from the end of the lift on), and every contact of the fingers with the table, each
@@ -52,7 +52,7 @@ from .settings import G_MM, PhysicsSettings, Thresholds
 
 __all__ = ["PHASES", "run_case"]
 
-SAMPLE_SECONDS = 0.002
+SAMPLE_SECONDS = 0.004
 """Measurements are taken this often."""
 
 STOP_SPEED = 1e-3
@@ -130,6 +130,7 @@ class _Run:
         self.steps = 0
         self.others = {}
         self.fingers = {}
+        self.is_finger = np.isin(cm.roles, _FINGER)
         self.pads_touch = (False, False)
         self.table_q = cm.descent
         self.table_v = 0.0

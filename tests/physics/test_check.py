@@ -1,3 +1,5 @@
+import copy
+
 import pytest
 
 from fingerplan.check import check_plan
@@ -5,10 +7,14 @@ from fingerplan.physics.cases import simulate_part
 from fingerplan.physics.check import check_simulation
 
 
+@pytest.fixture(scope="module")
+def recorded(cube_plan_data):
+    return simulate_part(cube_plan_data, "cube30", ("nominal", "required", "placement")).to_dict()
+
+
 @pytest.fixture
-def simulated(cube_plan):
-    sim = simulate_part(cube_plan, "cube30", ("nominal", "required", "placement"))
-    cube_plan["parts"][0]["simulation"] = sim.to_dict()
+def simulated(cube_plan, recorded):
+    cube_plan["parts"][0]["simulation"] = copy.deepcopy(recorded)
     return cube_plan
 
 

@@ -29,6 +29,7 @@ def test_frame_strip_renders_offscreen(cube_plan, tmp_path):
         assert hi - lo > 50
 
 
+@pytest.mark.slow
 def test_no_gl_backend_is_a_clear_message(cube_plan, tmp_path):
     with pytest.raises(RenderUnavailable) as error:
         frame_strip(cube_plan, "cube30", tmp_path / "frames.png", backends=("nonexistent",))
