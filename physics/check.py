@@ -98,7 +98,11 @@ def check_simulation(part: dict, plan: dict | None = None, *, rerun: bool = Fals
     expect = robustness(recorded, offsets)
     got = sim.get("robustness", {})
     for key in ("position_mm", "rotation_deg"):
-        if offsets and not math.isclose(float(got.get(key, -1)), expect[key]):
+        value = got.get(key)
+        same = (value is None and expect[key] is None) or (
+            value is not None and expect[key] is not None and math.isclose(value, expect[key])
+        )
+        if not same:
             problems.append(
                 f"{where}: robustness {key} {got.get(key)} does not follow from its cases "
                 f"({expect[key]})"

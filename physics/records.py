@@ -234,8 +234,8 @@ def robustness(cases, offsets: dict) -> dict:
     -------
     dict
         ``position_mm``: the largest ``|dy|`` or ``|dz|`` such that every tested position
-        error up to it held (0 if the smallest did not); ``rotation_deg`` likewise for
-        ``|rx|``; ``held`` and ``tested``: case names.
+        error up to it held (0 if the smallest did not, None if none was tested);
+        ``rotation_deg`` likewise for ``|rx|``; ``held`` and ``tested``: case names.
     """
     by_name = {c.name: c for c in cases}
     tested = [n for n in offsets if n in by_name]
@@ -249,6 +249,8 @@ def robustness(cases, offsets: dict) -> dict:
             if size == 0 or (kind == "position") != (rx == 0):
                 continue
             levels.setdefault(size, []).append(by_name[n].holds)
+        if not levels:
+            return None  # not tested
         best = 0.0
         for size in sorted(levels):
             if not all(levels[size]):
