@@ -3,14 +3,17 @@
 Everything here works on one part and returns picklable records (arrays, shapely
 geometries, frozen dataclasses), so it can run in worker processes or on a Dask cluster;
 meshes travel as file bytes. The expensive collision sweeps are not run here: they are asked
-for lazily, by :class:`CollisionOracle`, only for what the optimiser proposes.
+for lazily, by the verifiers of :mod:`fingerplan.verify`, only for what the optimiser
+proposes.
 """
 
 from __future__ import annotations
 
+import functools
 import logging
 import time
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -20,6 +23,7 @@ from fingerplan.geometry.mesh import PartError, load_part
 from fingerplan.geometry.placement import PLACEMENT_RULES, GraspFrame, Placement, place_part
 from fingerplan.geometry.pose import Pose, pose_from_matrix, stable_pose
 from fingerplan.model import FingerplanError, Gripper, InputError, Settings
+from fingerplan.model.constants import TOLERANCES
 from fingerplan.model.utility import CRITERIA, ScoreRanges
 from fingerplan.quality import GraspQuality, grasp_quality
 
@@ -31,7 +35,10 @@ __all__ = [
     "Candidates",
     "grasp_stage",
     "candidate_stage",
-    "CollisionOracle",
+    "part_stage",
+    "part_stage_for",
+    "place",
+    "variant_frame",
     "width_range",
     "as_task",
 ]
@@ -125,11 +132,13 @@ class PartGrasps:
     @property
     def center_of_mass_rest(self) -> np.ndarray:
         """Centre of mass in the resting frame, mm."""
+        assert self.pose is not None, "a failed part has no pose"
         return self.pose.to_rest(self.center_of_mass[None])[0]
 
     @property
     def height(self) -> float:
         """Height of the resting part, mm."""
+        assert self.vertices is not None, "a failed part has no mesh"
         return float(self.vertices[:, 2].max())
 
 
@@ -232,7 +241,7 @@ def grasp_stage(
     seconds["pose"] = time.perf_counter() - t1
     vertices = pose.to_rest(part.mesh.vertices)
     faces = np.asarray(part.mesh.faces)
-    base = dict(
+    base: dict[str, Any] = dict(
         warnings=tuple(part.warnings) + tuple(pose.warnings),
         repairs=tuple(part.repairs),
         mass=float(part.mass),
@@ -366,12 +375,13 @@ def variant_frame(grasps: PartGrasps, variant: GraspVariant) -> GraspFrame:
 
 def slid_grasp(grasp: Grasp, slide: float) -> Grasp | None:
     """Return the grasp with its pad ``slide`` mm higher on the part (None: no contact left)."""
-    if slide <= 1e-9:
+    if slide <= TOLERANCES.slide_zero:
         return grasp
     return clip_at(grasp, np.asarray(grasp.pad_center) + np.array([0.0, slide]))
 
 
-def _place(chains, frame, gripper, settings, collide=False) -> Placement:
+def place(chains, frame, gripper, settings, collide=False) -> Placement:
+    """Place a grasp frame against chains with the run's margins (``collide``: sweep FCL)."""
     return place_part(
         chains,
         frame,
@@ -386,7 +396,7 @@ def _place(chains, frame, gripper, settings, collide=False) -> Placement:
 
 
 _TABLE = PLACEMENT_RULES.index("table") + 1
-_SLIDE_TOL = 1e-6
+_SLIDE_TOL = TOLERANCES.slide
 
 
 def candidate_stage(
@@ -395,7 +405,8 @@ def candidate_stage(
     """Apply the cheap object-dependent rules to every grasp of a part and every chain.
 
     A configuration whose fingertip reaches further than the grasp's pad allows makes the
-    part slide up the pad (DESIGN step 6): the grasp is clipped at the higher pad position
+    part slide up the pad until the fingertip clears the table (the object-dependent
+    checks, README "How it plans" step 6): the grasp is clipped at the higher pad position
     (a *variant*), its quality checked again, and the configuration placed against it.
 
     Parameters
@@ -430,7 +441,7 @@ def candidate_stage(
             com,
             grasps.mass,
         )
-        placed = _place(chains, first, gripper, settings)
+        placed = place(chains, first, gripper, settings)
         reason = placed.reason.copy()
         slides = np.where(reason == 0, np.round(placed.slide, 6), -1.0)
         for slide in np.unique(slides[slides >= 0]):
@@ -446,11 +457,11 @@ def candidate_stage(
                     quality = grasp_quality(
                         moved, com, grasps.torque_scale, grasps.mass, gripper, settings
                     )
-                if moved is None or not quality.holds:
+                if moved is None or quality is None or not quality.holds:
                     reason[rows] = _TABLE
                     continue
                 variant = GraspVariant(g, float(slide), moved, quality)
-                here = _place(
+                here = place(
                     chains.subset(rows), variant_frame(grasps, variant), gripper, settings
                 )
                 reason[rows] = here.reason
@@ -506,58 +517,28 @@ def candidate_stage(
     )
 
 
-class CollisionOracle:
-    """Lazy, cached FCL verdicts of (part, grasp, configuration) triples.
+def part_stage(task, gripper, pad_size, widths, chains, ranges, settings):
+    """Run the whole per-part stage; a module-level function, so it pickles for workers.
 
-    Parameters
-    ----------
-    parts : list of PartGrasps
-    candidates : list of Candidates (None for parts without grasps)
-    chains : Chains
-    gripper : Gripper
-    settings : Settings
+    Returns
+    -------
+    (PartGrasps, Candidates or None)
+        No candidates for a part without grasps.
     """
+    grasps = grasp_stage(task, gripper, pad_size, widths, settings)
+    if grasps.status != "ok":
+        return grasps, None
+    return grasps, candidate_stage(grasps, chains, gripper, ranges, settings)
 
-    def __init__(self, parts, candidates, chains: Chains, gripper: Gripper, settings: Settings):
-        self.parts = parts
-        self.candidates = candidates
-        self.chains = chains
-        self.gripper = gripper
-        self.settings = settings
-        self._frames = {}
-        self.cache = {}
-        self.seconds = 0.0
 
-    def frame(self, part: int, variant: int) -> GraspFrame:
-        """Return the grasp frame of a part's grasp variant (built once)."""
-        key = (part, variant)
-        if key not in self._frames:
-            stage = self.parts[part]
-            self._frames[key] = variant_frame(stage, self.candidates[part].variants[variant])
-        return self._frames[key]
-
-    def check(self, part: int, grasp: int, configs) -> np.ndarray:
-        """Return whether each configuration's whole motion is collision-free, (k,) bool.
-
-        ``grasp`` is the index of a grasp variant of the part.
-        """
-        configs = np.asarray(configs, dtype=np.int64)
-        todo = [c for c in configs.tolist() if (part, grasp, c) not in self.cache]
-        if todo:
-            start = time.perf_counter()
-            placed = _place(
-                self.chains.subset(np.array(todo)),
-                self.frame(part, grasp),
-                self.gripper,
-                self.settings,
-                collide=True,
-            )
-            for c, reason, module in zip(todo, placed.reason, placed.module, strict=True):
-                self.cache[(part, grasp, c)] = (int(reason), int(module))
-            self.seconds += time.perf_counter() - start
-        return np.array([self.cache[(part, grasp, c)][0] == 0 for c in configs.tolist()])
-
-    def reason(self, part: int, grasp: int, config: int) -> str:
-        """Return the rule a checked triple broke, or ``""``."""
-        code, _ = self.cache[(part, grasp, config)]
-        return "" if code == 0 else PLACEMENT_RULES[code - 1]
+def part_stage_for(gripper, kit, chains, settings):
+    """Return :func:`part_stage` bound to a gripper, kit and its valid chains, for workers."""
+    return functools.partial(
+        part_stage,
+        gripper=gripper,
+        pad_size=kit.tip.pad_size,
+        widths=width_range(chains, gripper),
+        chains=chains,
+        ranges=ScoreRanges.of(gripper, kit),
+        settings=settings,
+    )

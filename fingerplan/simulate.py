@@ -177,7 +177,7 @@ def read_plan(path) -> dict:
 def _worst(plan: dict, records: dict) -> dict:
     """Return ``{configuration: its part with the worst nominal verdict and slip}``."""
     order = {"failed": 5, "unstable": 4, "drops": 3, "slips": 2, "holds": 1}
-    worst = {}
+    worst: dict[str, tuple] = {}
     for part in plan.get("parts", []):
         record = records.get(part.get("name"))
         if record is None or not record.cases:
@@ -238,7 +238,7 @@ def simulate_command(
         slip = f"{r.cases[0].slip_mm:.3g} mm" if r.cases else "-"
         tail = f" ({r.reason})" if r.reason else ""
         lines.append(f"{name}: {r.verdict}, slip {slip}; {cases_text}{tail}")
-    counts = {}
+    counts: dict[str, int] = {}
     for r in records.values():
         counts[r.verdict] = counts.get(r.verdict, 0) + 1
     lines.append(

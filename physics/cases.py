@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from typing import Any
 
 import mujoco
 
@@ -102,11 +103,11 @@ def standard_cases(
         for level in position_mm:
             for axis, k in (("y", 0), ("z", 1)):
                 for sign in (1.0, -1.0):
-                    offset = [0.0, 0.0, 0.0]
-                    offset[k] = sign * float(level)
+                    shift = [0.0, 0.0, 0.0]
+                    shift[k] = sign * float(level)
                     name = _placement_name(axis, sign * level)
-                    cases.append(Case(name, nominal, cell.mu, tuple(offset)))
-                    offsets[name] = tuple(offset)
+                    cases.append(Case(name, nominal, cell.mu, tuple(shift)))
+                    offsets[name] = tuple(shift)
         for level in rotation_deg:
             for sign in (1.0, -1.0):
                 offset = (0.0, 0.0, sign * float(level))
@@ -140,7 +141,7 @@ def simulate_cell(
     settings = settings or PhysicsSettings()
     thresholds = thresholds or Thresholds()
     start = time.perf_counter()
-    common = {
+    common: dict[str, Any] = {
         "engine": engine(),
         "timestep": settings.timestep,
         "file_sha256": cell.file_sha256,
@@ -170,11 +171,11 @@ def simulate_cell(
         run_case(cell, pieces.hulls, case, settings, thresholds, trace=trace) for case in cases
     )
     main = next((r for r in results if r.name == "nominal"), results[0] if results else None)
-    failed = main is not None and main.verdict == "failed"
+    failed = main is None or main.verdict == "failed"
     return PartSimulation(
         cell.name,
         "failed" if failed else "simulated",
-        main.reason if failed else "",
+        (main.reason if main is not None else "no case to simulate") if failed else "",
         main.verdict if main is not None else "failed",
         cases=results,
         seconds=time.perf_counter() - start,

@@ -170,7 +170,7 @@ def file_sha256(path) -> str:
 
 def _planes(contacts) -> np.ndarray:
     """One ``(point, normal)`` per distinct contact normal (the grasp's contact planes)."""
-    planes = []
+    planes: list[tuple[np.ndarray, np.ndarray]] = []
     for c in contacts:
         point = np.asarray(c["point"], dtype=float).reshape(3)
         normal = np.asarray(c["normal"], dtype=float).reshape(3)

@@ -17,7 +17,7 @@ from pathlib import Path
 from .records import VERDICTS, robustness
 from .settings import PhysicsSettings, Thresholds
 
-__all__ = ["check_simulation"]
+__all__ = ["check_simulation", "simulation_problems"]
 
 SLIP_TOL = 1e-5
 """Tolerance on recorded slips (plan.json rounds to 1e-6), mm and degrees."""
@@ -39,7 +39,19 @@ def _number(value) -> float:
 
 
 def check_simulation(part: dict, plan: dict | None = None, *, rerun: bool = False) -> list:
+    """Verify a part's ``simulation`` entry; return the problems, each naming the part.
+
+    See :func:`simulation_problems`.
+    """
+    return [
+        f"part {part.get('name', '?')}: {p}" for p in simulation_problems(part, plan, rerun=rerun)
+    ]
+
+
+def simulation_problems(part: dict, plan: dict | None = None, *, rerun: bool = False) -> list:
     """Verify a part's ``simulation`` entry; return the problems found (empty: sound).
+
+    The problems start with ``"simulation"`` (the caller names the part).
 
     Parameters
     ----------
@@ -54,7 +66,7 @@ def check_simulation(part: dict, plan: dict | None = None, *, rerun: bool = Fals
     -------
     list of str
     """
-    where = f"part {part.get('name', '?')}: simulation"
+    where = "simulation"
     sim = part.get("simulation")
     if sim is None:
         return []

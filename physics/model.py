@@ -316,13 +316,13 @@ def build_spec(
     table_z = max(cell.table_z, float(in_world[:, 2].max()))
     reach = max(float(cell.right_boxes[:, 5].max()), float(cell.left_boxes[:, 5].max()))
     descent = max(0.0, reach - float(in_gripper[:, 2].min()) + settings.descent_clearance)
-    axis = gripper_pose[:3, 2]
+    lift_axis = gripper_pose[:3, 2]
 
     table = world.add_body(name="table", pos=[0.0, 0.0, table_z * M_PER_MM])
     table.explicitinertial = True
     table.mass = TABLE_MASS
     table.inertia = [TABLE_MASS * 0.01] * 3
-    table.add_joint(name="table", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=axis)
+    table.add_joint(name="table", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=lift_axis)
     table.add_geom(
         name="table",
         type=mujoco.mjtGeom.mjGEOM_BOX,

@@ -21,6 +21,7 @@ import subprocess
 import sys
 import tempfile
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -165,7 +166,7 @@ def _render(job_file: str) -> None:
         units=cell.units,
     )
     (case,), _ = standard_cases(cell, ("nominal",), force=job.get("force"))
-    state = {"renderer": None, "phase": None, "frames": []}
+    state: dict[str, Any] = {"renderer": None, "phase": None, "frames": []}
     wanted = {p: caption for p, caption in MOMENTS if p is not None}
 
     def shoot(model, data, caption):
@@ -187,7 +188,8 @@ def _render(job_file: str) -> None:
 
     result = run_case(cell, pieces.hulls, case, observer=observer)
     if "last" in state:
-        shoot(*state["last"], MOMENTS[-1][1])
+        last_model, last_data = state["last"]
+        shoot(last_model, last_data, MOMENTS[-1][1])
     if not state["frames"]:
         raise RuntimeError(f"no frame captured ({result.verdict}: {result.reason})")
     band = 18

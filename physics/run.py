@@ -125,11 +125,14 @@ class _Run:
         self.grip_rot = cm.gripper_pose[:3, :3]
         self.grip_pos = cm.gripper_pose[:3, 3]
         self.ref = None  # (com in gripper frame, rotation in gripper frame)
-        self.times, self.slips, self.turns, self.phase_of = [], [], [], []
+        self.times: list[float] = []
+        self.slips: list[float] = []
+        self.turns: list[float] = []
+        self.phase_of: list[int] = []
         self.phase = 0
         self.steps = 0
-        self.others = {}
-        self.fingers = {}
+        self.others: dict[str, dict] = {}
+        self.fingers: dict[str, dict] = {}
         self.is_finger = np.isin(cm.roles, _FINGER)
         self.pads_touch = (False, False)
         self.table_q = cm.descent
@@ -283,7 +286,11 @@ def _result(run: _Run, case: Case, verdict: str, reason: str, start: float, trac
         steps=run.steps,
         simulated_seconds=float(run.d.time),
         seconds=time.perf_counter() - start,
-        trace=Trace(run.times, run.slips, run.turns, phase, PHASES) if trace else None,
+        trace=Trace(
+            np.asarray(run.times), np.asarray(run.slips), np.asarray(run.turns), phase, PHASES
+        )
+        if trace
+        else None,  # fmt: skip
     )
     return out
 
