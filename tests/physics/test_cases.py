@@ -53,7 +53,8 @@ def test_verdict_thresholds():
         PhysicsSettings(timestep=0.001, solref=(0.001, 1.0))
 
 
-def test_a_blow_up_is_unstable_with_its_reason(cube_plan):
+def test_a_blow_up_is_unstable_with_its_reason(cube_plan, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # MuJoCo logs its warning to MUJOCO_LOG.TXT here
     # 1e15 N is past what MuJoCo accepts as a control: it warns, and the case says so.
     sim = simulate_part(cube_plan, "cube30", ("nominal",), force=1e15)
     (case,) = sim.cases
