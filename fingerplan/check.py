@@ -77,6 +77,16 @@ PLAN_CHECKS: dict[str, Check] = {}
 """plan.json key of an optional per-plan result -> its check (given the whole plan)."""
 
 
+def _check_simulation(part: dict, context: CheckContext) -> list:
+    """Check a part's recorded simulation (``fingerplan simulate``) from its own numbers."""
+    from fingerplan.physics.check import simulation_problems
+
+    return simulation_problems(part, context.plan)
+
+
+PART_CHECKS["simulation"] = _check_simulation
+
+
 def _registered(registry: dict, entry: dict, context: CheckContext, where: str) -> list:
     problems = []
     for key, check in registry.items():
