@@ -3,10 +3,12 @@
 Columns are module sequences that passed the object-independent rules; a *candidate* is a
 (part, grasp, sequence) triple that passed the cheap object-dependent rules (stroke, table,
 housing, moments). Whether a candidate's motion is collision-free is asked of an *oracle*
-(the FCL sweeps) only for what the optimiser proposes: CP-SAT cannot add constraints during
-search, so after each solution every assignment is checked, each failure becomes a cut
-(that candidate is forbidden) and CP-SAT solves again from a hint. Every plan returned has
-passed the oracle.
+(the FCL sweeps). Of the candidates of one part on one sequence only the best can take part
+in an optimum (its *representative*), so the oracle is asked about representatives first,
+the next best coming in where one fails, until every representative passes; the optimiser
+then never meets an unverified candidate. CP-SAT cannot add constraints during search, so
+the solves still check every assignment they return and, should one fail, cut it and solve
+again from a hint. Every plan returned has passed the oracle.
 
 The objective is lexicographic, solved in stages, each optimal before the next begins:
 
@@ -24,7 +26,14 @@ among equal-utility plans: a CP-SAT stage "fewest changes subject to optimal uti
 not proven optimal within 100 s on the 35-part spectrum, so the number of modules to mount
 stands in for it in the tie-break of stage 3.
 
-A Pareto front (best utility with at most 1, 2, ... configurations) is solved the same way.
+A Pareto front (best utility with at most 1, 2, ... configurations) is solved the same way,
+each point proven on its own, serially or in parallel.
+
+Most sequences cannot be part of any optimum: a sequence that grips a subset of the parts
+another grips, none of them better, is *dominated* (:func:`undominated_sequences`), and the
+stages and the front are solved over the undominated ones only (on the 35-part spectrum, 9 of
+104 sequences), which leaves each optimum where it was and makes each proof a fraction of a
+second.
 """
 
 from __future__ import annotations
@@ -44,6 +53,7 @@ __all__ = [
     "CoverSettings",
     "build_cover_model",
     "representatives",
+    "undominated_sequences",
     "solve_cover",
     "greedy_cover",
     "module_changes",
@@ -108,7 +118,13 @@ class CoverData:
 
 @dataclass(frozen=True, eq=False, slots=True)
 class CoverSettings:
-    """Solver settings: seconds for everything, CP-SAT workers and seed."""
+    """Solver settings: seconds for everything, CP-SAT workers and seed.
+
+    ``pareto_parallel`` solves the points of the Pareto front at the same time, the workers
+    shared among them (None: when there are at least two workers and two points to solve);
+    serially, each point starts from the one before. Either way each point is proven on its
+    own, so the front is the same.
+    """
 
     time_limit: float = 60.0
     workers: int = 2
@@ -117,6 +133,7 @@ class CoverSettings:
     pareto: bool = True
     pareto_extra: int = 2
     log_search: bool = False
+    pareto_parallel: bool | None = None
 
 
 @dataclass(frozen=True, eq=False, slots=True)
@@ -187,23 +204,30 @@ class _Oracle:
         self.oracle = oracle
         self.known = np.zeros(n_candidates, dtype=np.int8) if known is None else known.copy()
         self.calls = 0
+        self._lock = threading.Lock()  # Pareto points may be solved in threads
 
     def check(self, indices) -> np.ndarray:
         indices = np.unique(np.asarray(indices, dtype=np.int64))
-        todo = indices[self.known[indices] == 0]
-        if todo.size:
-            verdict = np.asarray(self.oracle(todo), dtype=bool)
-            self.calls += todo.size
-            self.known[todo] = np.where(verdict, 1, -1)
-        return self.known[indices] > 0
+        with self._lock:
+            todo = indices[self.known[indices] == 0]
+            if todo.size:
+                verdict = np.asarray(self.oracle(todo), dtype=bool)
+                self.calls += todo.size
+                self.known[todo] = np.where(verdict, 1, -1)
+            return self.known[indices] > 0
 
     @property
     def failed(self) -> np.ndarray:
         return np.flatnonzero(self.known < 0)
 
 
-def greedy_cover(data: CoverData, oracle: _Oracle, max_configs=None) -> np.ndarray:
+def greedy_cover(data: CoverData, oracle: _Oracle, max_configs=None, among=None) -> np.ndarray:
     """Build a verified cover greedily: the sequence serving most uncovered parts first.
+
+    Parameters
+    ----------
+    among : array of int, optional
+        Only these candidates may be used (default: all).
 
     Returns
     -------
@@ -211,12 +235,16 @@ def greedy_cover(data: CoverData, oracle: _Oracle, max_configs=None) -> np.ndarr
         Candidate per part, -1 where none could be verified.
     """
     cand = data.candidates
+    allowed = np.ones(len(cand), dtype=bool)
+    if among is not None:
+        allowed[:] = False
+        allowed[np.asarray(among, dtype=np.int64)] = True
     assignment = np.full(data.n_parts, -1, dtype=np.int64)
     open_parts = np.zeros(data.n_parts, dtype=bool)
-    open_parts[np.unique(cand[:, 0])] = True
+    open_parts[np.unique(cand[allowed, 0])] = True
     used = 0
     while open_parts.any() and (max_configs is None or used < max_configs):
-        alive = (oracle.known >= 0) & open_parts[cand[:, 0]]
+        alive = allowed & (oracle.known >= 0) & open_parts[cand[:, 0]]
         if not alive.any():
             break
         seqs = cand[alive, 2]
@@ -288,7 +316,74 @@ def representatives(data: CoverData, excluded=()) -> np.ndarray:
     return np.sort(ranked[first])
 
 
-def build_cover_model(data: CoverData, excluded=()) -> CoverModel:
+def undominated_sequences(data: CoverData, excluded=(), tie=None) -> np.ndarray:
+    """Return the sequences, sorted, that no optimum of the lexicographic cover can do without.
+
+    Sequence *a* dominates sequence *b* when *a* grips every part *b* grips (by their
+    :func:`representatives`) and none worse, and moving any parts from *b* to *a* makes
+    the plan strictly better in the order of stage 3: more utility, or as much with fewer
+    modules to mount (*a* is shorter), or as much with as many modules and a smaller
+    tie-break (*a*'s candidate wins the tie for each part of equal utility). Then:
+
+    - a plan that builds *b* but not *a* improves by building *a* instead (the same
+      parts in the same groups, so the same flexibility, gripped count and number of
+      configurations); stage 3 (a fixed number of configurations) never uses *b*;
+    - a plan that builds both grips as many parts with one configuration fewer by moving
+      *b*'s parts to *a*, and loses no utility if flexibility is superadditive
+      (``flex(m + n) >= flex(m) + flex(n)``, true for levels that do not fall with the
+      share served); stages 1 and 2 and the Pareto points (values only) never need *b*.
+
+    Each sequence is compared with those kept so far, the likeliest dominators first
+    (most parts, most utility, fewest modules); every one dropped is dominated by one kept,
+    so the optimum over the kept sequences is the optimum over all. Valid only when every
+    representative passes the oracle (a dominating candidate that collides proves nothing).
+
+    Parameters
+    ----------
+    data : CoverData
+    excluded : array of int
+        Candidates known to fail the oracle.
+    tie : (C,) int, optional
+        The seeded tie-break of stage 3 (smaller wins); None: ties keep both sequences.
+
+    Returns
+    -------
+    (S,) int
+    """
+    reps = representatives(data, excluded)
+    if reps.size == 0:
+        return reps
+    cand = data.candidates[reps]
+    seqs, col = np.unique(cand[:, 2], return_inverse=True)
+    n_seqs = len(seqs)
+    covered = np.zeros((n_seqs, data.n_parts), dtype=bool)
+    covered[col, cand[:, 0]] = True
+    utility = np.zeros((n_seqs, data.n_parts), dtype=np.int64)
+    utility[col, cand[:, 0]] = data.utility[reps]
+    ties = np.zeros((n_seqs, data.n_parts), dtype=np.int64)
+    if tie is not None:
+        ties[col, cand[:, 0]] = np.asarray(tie, dtype=np.int64)[reps]
+    lengths = np.array([len(data.sequences[s]) for s in seqs], dtype=np.int64)
+    order = np.lexsort((seqs, lengths, -utility.sum(axis=1), -covered.sum(axis=1)))
+    kept = []
+    for b in order.tolist():
+        if kept:
+            k = np.asarray(kept)
+            parts = covered[b]
+            u_a, u_b = utility[np.ix_(k, parts)], utility[b, parts]
+            t_a, t_b = ties[np.ix_(k, parts)], ties[b, parts]
+            grips = covered[np.ix_(k, parts)].all(axis=1) & (u_a >= u_b).all(axis=1)
+            better = (u_a > u_b).all(axis=1)
+            wins_ties = ((u_a > u_b) | (t_a < t_b)).all(axis=1)
+            length = lengths[k]
+            shorter = (length < lengths[b]) | ((length == lengths[b]) & wins_ties) | better
+            if (grips & shorter).any():
+                continue
+        kept.append(b)
+    return np.sort(seqs[kept])
+
+
+def build_cover_model(data: CoverData, excluded=(), sequences=None) -> CoverModel:
     r"""Build the CP-SAT selection model (no objective).
 
     .. math::
@@ -304,10 +399,15 @@ def build_cover_model(data: CoverData, excluded=()) -> CoverModel:
     excluded : array of int
         Candidates known to fail the oracle (left out of the model). Of the others, only
         the :func:`representatives` of each (part, sequence) pair enter.
+    sequences : array of int, optional
+        Only candidates on these sequences enter (default: all).
     """
     model = cp_model.CpModel()
     cand = data.candidates
-    live = representatives(data, excluded).tolist()
+    live = representatives(data, excluded)
+    if sequences is not None:
+        live = live[np.isin(cand[live, 2], np.asarray(sequences, dtype=np.int64))]
+    live = live.tolist()
     pick = {c: model.new_bool_var(f"pick_{c}") for c in live}
     seqs = sorted({int(cand[c, 2]) for c in live})
     build = {s: model.new_bool_var(f"build_{s}") for s in seqs}
@@ -363,6 +463,127 @@ def _read(solver, cm: CoverModel, data: CoverData) -> np.ndarray:
     return assignment
 
 
+class _Front:
+    """The Pareto points' model: parts that are alike counted, not told apart.
+
+    The points are values (gripped parts, utility, configurations used), so two parts with
+    the same utility on every sequence are interchangeable: one integer per (type of part,
+    sequence, flexibility level) counts the parts of a type a sequence grips at that level
+    (200 parts of the spectrum and its variants are 34 types over 16 sequences). Flexibility
+    is linear per level: a part in a group at level L earns ``flex_weight * L``, and a group
+    may be at level L only if it grips at least the level's threshold, so with levels that do
+    not fall as the share grows the model's best is the true utility. Its LP relaxation is
+    the per-part one (summed over alike parts) and is tight; CP-SAT's presolve turns the
+    level links ``y <= n z`` into enforced clauses whose relaxation is weak, so it is off
+    (200 parts, 4 configurations: 0.4 s against 25 s with the per-part element model).
+
+    The model is built once; each point solves a copy with its bound on the number of
+    configurations. Only verified representatives on ``sequences`` take part.
+    """
+
+    def __init__(self, data: CoverData, excluded, sequences):
+        cand = data.candidates
+        reps = representatives(data, excluded)
+        self.sequences = np.asarray(sequences, dtype=np.int64)
+        reps = reps[np.isin(cand[reps, 2], self.sequences)]
+        n_parts, n_seqs = data.n_parts, len(self.sequences)
+        self.data = data
+        self.rep = np.full((n_parts, n_seqs), -1, dtype=np.int64)
+        col = np.searchsorted(self.sequences, cand[reps, 2])
+        self.rep[cand[reps, 0], col] = reps
+        utility = np.zeros((n_parts, n_seqs), dtype=np.int64)
+        utility[cand[reps, 0], col] = data.utility[reps]
+        key = np.concatenate([(self.rep >= 0).astype(np.int64), utility], axis=1)
+        rows, first, kind = np.unique(key, axis=0, return_index=True, return_inverse=True)
+        kind = kind.reshape(-1)
+        self.kind = kind
+        self.members = [np.flatnonzero(kind == t) for t in range(len(rows))]
+        size = [len(m) for m in self.members]
+        levels = data.flex_levels[1:]
+        values = sorted({int(v) for v in levels})
+        threshold = {v: int(np.argmax(levels >= v)) + 1 for v in values}
+        self.level_of = np.array([0, *levels.tolist()], dtype=np.int64)
+        model = cp_model.CpModel()
+        self.build = [model.new_bool_var(f"build_{s}") for s in self.sequences.tolist()]
+        self.missed = [model.new_int_var(0, n, f"missed_{t}") for t, n in enumerate(size)]
+        self.count = {}  # (type, sequence column, level) -> int var
+        gains = []
+        for j in range(n_seqs):
+            kinds = [t for t in range(len(rows)) if self.rep[first[t], j] >= 0]
+            cap = sum(size[t] for t in kinds)
+            on = []
+            for v in values:
+                if threshold[v] > cap:
+                    continue
+                z = model.new_bool_var(f"level_{j}_{v}")
+                on.append(z)
+                here = []
+                for t in kinds:
+                    y = model.new_int_var(0, size[t], f"count_{t}_{j}_{v}")
+                    model.add(y <= size[t] * z)
+                    self.count[t, j, v] = y
+                    here.append(y)
+                    gains.append((y, int(utility[first[t], j]) + data.flex_weight * v))
+                model.add(sum(here) >= threshold[v] * z)
+            model.add(sum(on) == self.build[j])
+        by_kind = {t: [] for t in range(len(rows))}
+        for (t, _j, _v), y in self.count.items():
+            by_kind[t].append(y)
+        for t, n in enumerate(size):
+            model.add(sum(by_kind[t]) + self.missed[t] == n)
+        self.model = model
+        self.gains = gains
+
+    @staticmethod
+    def applies(data: CoverData) -> bool:
+        """Tell whether flexibility levels never fall as the share grows (the model is exact)."""
+        levels = data.flex_levels[1:]
+        return data.flex_weight >= 0 and bool((np.diff(levels) >= 0).all())
+
+    def expressions(self, model: cp_model.CpModel):
+        """Gripped parts, configurations, utility and the count variables of a copy."""
+        var = model.get_int_var_from_proto_index
+        gripped = self.data.n_parts - sum(var(m.index) for m in self.missed)
+        configurations = sum(var(b.index) for b in self.build)
+        utility = sum(g * var(y.index) for y, g in self.gains)
+        counts = {key: var(y.index) for key, y in self.count.items()}
+        return gripped, configurations, utility, counts
+
+    def hint(self, model: cp_model.CpModel, assignment) -> None:
+        """Hint a copy with an assignment that uses only this model's sequences."""
+        if assignment is None:
+            return
+        picked = assignment[assignment >= 0]
+        col = np.searchsorted(self.sequences, self.data.candidates[picked, 2])
+        if not np.isin(self.data.candidates[picked, 2], self.sequences).all():
+            return
+        var = model.get_int_var_from_proto_index
+        served = np.bincount(col, minlength=len(self.sequences))
+        level = self.level_of[served]
+        tally = {}
+        for p, j in zip(self.data.candidates[picked, 0].tolist(), col.tolist(), strict=True):
+            key = (int(self.kind[p]), j, int(level[j]))
+            tally[key] = tally.get(key, 0) + 1
+        for key, y in self.count.items():
+            model.add_hint(var(y.index), tally.get(key, 0))
+        for j, b in enumerate(self.build):
+            model.add_hint(var(b.index), bool(served[j]))
+        missed = np.bincount(self.kind[assignment < 0], minlength=len(self.members))
+        for t, m in enumerate(self.missed):
+            model.add_hint(var(m.index), int(missed[t]))
+
+    def read(self, solver: cp_model.CpSolver, counts: dict) -> np.ndarray:
+        """Return a solution's assignment: each type's parts, in order, to its counts."""
+        assignment = np.full(self.data.n_parts, -1, dtype=np.int64)
+        taken = [0] * len(self.members)
+        for (t, j, _v), y in sorted(counts.items()):
+            n = solver.value(y)
+            parts = self.members[t][taken[t] : taken[t] + n]
+            assignment[parts] = self.rep[parts, j]
+            taken[t] += n
+        return assignment
+
+
 class _Stages:
     """Runs the staged, verified solves of one instance."""
 
@@ -373,9 +594,9 @@ class _Stages:
         self.settings = settings
         self.progress = progress
         self.start = time.perf_counter()
-        self.cuts = 0
         self.build_seconds = 0.0
         self.main_status = "UNKNOWN"
+        self._lock = threading.Lock()
         rng = np.random.default_rng(settings.seed)
         self.tie = rng.integers(0, 1000, size=len(data.candidates))
 
@@ -387,16 +608,17 @@ class _Stages:
     def remaining(self) -> float:
         return self.settings.time_limit - (time.perf_counter() - self.start)
 
-    def model(self) -> CoverModel:
+    def model(self, sequences=None) -> CoverModel:
         t = time.perf_counter()
-        cm = build_cover_model(self.data, self.oracle.failed)
-        self.build_seconds += time.perf_counter() - t
+        cm = build_cover_model(self.data, self.oracle.failed, sequences)
+        with self._lock:
+            self.build_seconds += time.perf_counter() - t
         return cm
 
-    def _solver(self, budget: float) -> cp_model.CpSolver:
+    def _solver(self, budget: float, workers: int | None = None) -> cp_model.CpSolver:
         solver = cp_model.CpSolver()
         solver.parameters.max_time_in_seconds = max(0.05, budget)
-        solver.parameters.num_workers = self.settings.workers
+        solver.parameters.num_workers = workers or self.settings.workers
         solver.parameters.random_seed = self.settings.seed
         solver.parameters.log_search_progress = self.settings.log_search
         # With a solution hint, CP-SAT 9.15's symmetry detection costs about 2 s per solve
@@ -432,7 +654,7 @@ class _Stages:
             cm.model.add_hint(var, served[s])
             cm.model.add_hint(cm.flex[s], int(table[served[s]]))
 
-    def verified(self, name, make, objective, sense, hint, budget=None):
+    def verified(self, name, make, objective, sense, hint, budget=None, workers=None):
         """Solve, verify every assignment with the oracle, exclude failures, repeat.
 
         Parameters
@@ -447,6 +669,8 @@ class _Stages:
         hint : (n_parts,) int or None
         budget : float, optional
             Seconds this stage may take (default: all that remain).
+        workers : int, optional
+            CP-SAT workers (default: the settings').
 
         Returns
         -------
@@ -468,7 +692,7 @@ class _Stages:
             else:
                 cm.model.minimize(objective(cm))
             self.hint(cm, hint)
-            solver = self._solver(budget)
+            solver = self._solver(budget, workers)
             code = solve_stoppably(solver, cm.model, self.stop)
             iterations += 1
             status = _STATUS.get(code, "UNKNOWN")
@@ -478,34 +702,44 @@ class _Stages:
             value = solver.objective_value
             bound = solver.best_objective_bound
             picked = assignment[assignment >= 0]
-            seqs = np.unique(self.data.candidates[picked, 2])
-            # Ask about everything the chosen sequences could serve, so the next solve
-            # knows their true reach.
-            around = np.flatnonzero(np.isin(self.data.candidates[:, 2], seqs))
-            self.oracle.check(np.concatenate([picked, around]))
-            bad = picked[self.oracle.known[picked] < 0]
-            # A part whose pick failed gets all its candidates checked: one batch of
-            # cheap collision queries saves the CP-SAT re-solves of finding them one by one.
-            failing_parts = np.unique(self.data.candidates[bad, 0])
-            if failing_parts.size:
-                self.oracle.check(
-                    np.flatnonzero(np.isin(self.data.candidates[:, 0], failing_parts))
-                )
-            self.cuts += sum(1 for c in cm.pick if self.oracle.known[c] < 0)
+            bad = picked[:0]
+            if (self.oracle.known[picked] == 0).any():
+                seqs = np.unique(self.data.candidates[picked, 2])
+                # Ask about everything the chosen sequences could serve, so the next solve
+                # knows their true reach.
+                around = np.flatnonzero(np.isin(self.data.candidates[:, 2], seqs))
+                self.oracle.check(np.concatenate([picked, around]))
+                bad = picked[self.oracle.known[picked] < 0]
+                # A part whose pick failed gets all its candidates checked: one batch of
+                # cheap collision queries saves the CP-SAT re-solves of finding them one
+                # by one.
+                failing_parts = np.unique(self.data.candidates[bad, 0])
+                if failing_parts.size:
+                    self.oracle.check(
+                        np.flatnonzero(np.isin(self.data.candidates[:, 0], failing_parts))
+                    )
             if bad.size == 0:
                 if self.progress:
-                    self.progress(name, value, bound)
+                    with self._lock:
+                        self.progress(name, value, bound)
                 return status, assignment, value, bound, iterations
             hint = assignment.copy()
             hint[np.isin(hint, bad)] = -1
 
-    def verify_representatives(self):
-        """Check every (part, sequence) representative until all that remain pass."""
+    def verify_representatives(self) -> bool:
+        """Check every (part, sequence) representative until all that remain pass.
+
+        Each round asks the oracle about all unchecked representatives at once; where one
+        fails, the next best of its pair comes in for the next round. Returns True when
+        every representative passes, False when a stop or the time limit cut it short.
+        """
         while True:
             reps = representatives(self.data, self.oracle.failed)
             todo = reps[self.oracle.known[reps] == 0]
             if todo.size == 0:
-                return
+                return True
+            if self.stopped or self.remaining() <= 0:
+                return False
             self.oracle.check(todo)
 
     def record(self, name, status, value, bound, iterations, start):
@@ -570,7 +804,9 @@ def solve_cover(
     data : CoverData
     oracle : callable
         ``oracle(candidates: (n,) int) -> (n,) bool``, True where the candidate's motion is
-        collision-free. Asked only about candidates the optimiser considers.
+        collision-free. Asked about the representatives of each (part, sequence) pair, and
+        the next best where one fails (see :func:`representatives`); may be called from
+        more than one thread, one call at a time.
     settings : CoverSettings
     progress : callable, optional
         ``progress(stage, objective, bound)`` after each verified improving solution.
@@ -590,15 +826,25 @@ def solve_cover(
     if len(data.candidates) == 0:
         return CoverResult("EMPTY", (), empty_assignment, 0, 0, 0.0, 0, 0.0, 0.0, solve_seconds=0.0)
     stages = []
-    greedy = greedy_cover(data, cache, settings.max_configs)
+    # Every candidate that can take part in an optimum is checked before the first solve:
+    # the solves then meet no unverified candidate, and the dominated sequences can go.
+    # Cut short (stop, time limit), the lazy checks of each solve take over, over all.
+    keep = None
+    if run.verify_representatives():
+        keep = undominated_sequences(data, cache.failed, run.tie)
+        reps = representatives(data, cache.failed)
+        among = reps[np.isin(data.candidates[reps, 2], keep)]
+        greedy = greedy_cover(data, cache, settings.max_configs, among=among)
+    else:
+        greedy = greedy_cover(data, cache, settings.max_configs)
     status_all = "OPTIMAL"
 
-    def stage(name, objective, sense, hint, fixes=()):
+    def stage(name, objective, sense, hint, fixes=(), sequences=None):
         nonlocal status_all
         t = time.perf_counter()
 
         def make():
-            cm = run.model()
+            cm = run.model(sequences)
             for fix in fixes:
                 cm.model.add(fix(cm))
             if settings.max_configs is not None:
@@ -613,7 +859,8 @@ def solve_cover(
 
     # Stage 1: grip as many parts as possible.
     best = None
-    a1, g_star, _ = stage("gripped", lambda cm: cm.gripped, "max", greedy)
+    a1, g_star, _ = stage("gripped", lambda cm: cm.gripped, "max", greedy, sequences=keep)
+    g_proven = stages[-1]["status"] == "OPTIMAL"
     best = a1 if a1 is not None else greedy
     g_star = int(round(g_star)) if a1 is not None else int((greedy >= 0).sum())
     # Stage 2: with the fewest configurations.
@@ -623,7 +870,11 @@ def solve_cover(
         "min",
         best,
         fixes=[lambda cm: cm.gripped == g_star],
+        sequences=keep,
     )
+    # Stage 3 may leave out the dominated sequences only once K* is proven the fewest
+    # (a plan building a dominated sequence and its dominator would need one more).
+    keep_3 = keep if stages[-1]["status"] == "OPTIMAL" else None
     if a2 is not None:
         best = a2
     k_star = _count_configs(data, best)
@@ -638,9 +889,9 @@ def solve_cover(
         tie = sum(int(run.tie[c]) * var for c, var in cm.pick.items())
         return cm.utility * tie_range - modules * tie_scale - tie
 
-    # The utility stage is the long solve: ask the oracle about every candidate that can
-    # take part first, so that the solution it ends with is verified even when the time
-    # limit stops it (a second, repairing solve may not fit).
+    # The utility stage is the long solve: every candidate that can take part has been
+    # asked about, so the solution it ends with is verified even when the time limit
+    # stops it (a second, repairing solve may not fit).
     run.verify_representatives()
     a3, _, u_bound = stage(
         "utility",
@@ -648,6 +899,7 @@ def solve_cover(
         "max",
         best,
         fixes=[lambda cm: cm.gripped == g_star, lambda cm: cm.configurations == k_star],
+        sequences=keep_3,
     )
     if a3 is not None:
         best = a3
@@ -666,7 +918,16 @@ def solve_cover(
     if run.stopped:
         status_all = "FEASIBLE" if (best >= 0).any() or status_all != "NO_SOLUTION" else status_all
     run.main_status = status_all
-    pareto = _pareto(run, data, best, k_star, g_star) if settings.pareto and not run.stopped else []
+    pareto = []
+    if settings.pareto and not run.stopped:
+        # The points compare values only, which a dominated sequence never improves when
+        # flexibility levels do not fall with the share (see undominated_sequences).
+        front = None
+        if keep is not None and _Front.applies(data):
+            t = time.perf_counter()
+            front = _Front(data, cache.failed, keep)
+            run.build_seconds += time.perf_counter() - t
+        pareto = _pareto(run, data, best, k_star, g_star, g_proven, front)
     gap = 0.0 if u_bound <= 0 else max(0.0, (u_bound - u_value) / u_bound)
     if status_all == "NO_SOLUTION" and (best >= 0).any():
         status_all = "FEASIBLE"
@@ -683,7 +944,7 @@ def solve_cover(
         stages=stages,
         pareto=pareto,
         oracle_calls=cache.calls,
-        cuts=run.cuts,
+        cuts=int(cache.failed.size),
         build_seconds=run.build_seconds,
         solve_seconds=time.perf_counter() - start,
         stopped=run.stopped,
@@ -701,65 +962,140 @@ def _utility(data: CoverData, assignment) -> int:
     return total + int(data.flex_values[counts].sum())
 
 
-def _pareto(run: _Stages, data: CoverData, best, k_star, g_star) -> list:
+def _pareto(run: _Stages, data: CoverData, best, k_star, g_star, g_proven, front) -> list:
     """Best gripped count and utility with at most k configurations, k = 1, 2, ...
 
-    The point k = K* is the plan itself. Each other point gets a tenth of the time limit
-    (at least 2 s); a point not proven in that time is reported with its status.
+    The point k = K* is the plan itself. Each other point is a solve of its own, proven
+    optimal or reported with its status, in at most a tenth of the time limit (at least
+    2 s). Of the plans with the best gripped count and utility it reports the one with the
+    fewest configurations (``used``), so that every value of a proven point is unique.
+    A point k > K* grips the plan's parts and has at least its utility (the plan is one of
+    its solutions); solved serially, a point also starts from the one before and has at
+    least its value; solved in parallel (``CoverSettings.pareto_parallel``), the workers
+    are shared among the points. A point never reports less than the one before.
+
+    Parameters
+    ----------
+    g_proven : bool
+        Stage 1 proved ``g_star`` the most parts that can be gripped.
+    front : _Front or None
+        The points' model over verified, undominated sequences (None: the points are
+        solved on the per-part model over all sequences, with the oracle's checks).
     """
-    front = []
-    upper = min(len(data.sequences), k_star + run.settings.pareto_extra)
-    if run.settings.max_configs is not None:
-        upper = min(upper, run.settings.max_configs)
+    settings = run.settings
+    upper = min(len(data.sequences), k_star + settings.pareto_extra)
+    if settings.max_configs is not None:
+        upper = min(upper, settings.max_configs)
     weight = int(data.utility.max(initial=0) + data.flex_values.max(initial=0)) * data.n_parts + 1
-    per_point = max(2.0, run.settings.time_limit / 10)
+    per_point = max(2.0, settings.time_limit / 10)
+    todo = [k for k in range(1, upper + 1) if k != k_star]
+    parallel = settings.pareto_parallel
+    if parallel is None:
+        parallel = settings.workers >= 2 and len(todo) >= 2
+    threads = max(1, min(len(todo), settings.workers)) if parallel else 1
 
-    def point(k, assignment, status):
-        return {
-            "configurations": k,
-            "used": _count_configs(data, assignment),
-            "gripped": int((assignment >= 0).sum()),
-            "utility": _utility(data, assignment) / UTILITY_SCALE,
-            "status": status,
-        }
+    def restrict(model, gripped, configurations, utility, k, previous):
+        model.add(configurations <= k)
+        if k > k_star:
+            # The plan grips g* with K* <= k configurations: so does the optimum.
+            model.add(gripped == g_star if g_proven else gripped >= g_star)
+        if previous is not None:
+            # A plan with fewer configurations is a solution: the optimum is no worse.
+            g, u = _score(data, previous)
+            model.add(gripped * weight + utility >= g * weight + u)
 
-    previous = None  # the assignment of the point k - 1, once k - 1 >= K*
-    for k in range(1, upper + 1):
-        if k == k_star:
-            front.append(point(k, best, run.main_status))
-            previous = best
-            continue
-        if run.remaining() <= 0:
-            front.append({"configurations": k, "status": "NOT_SOLVED"})
-            continue
+    def goal(gripped, configurations, utility, k):
+        # Gripped parts, then utility, then the fewest configurations.
+        return (gripped * weight + utility) * (k + 1) - configurations
 
-        def make(k=k):
+    def solve_counts(k, previous, workers, copy, budget):
+        gripped, configurations, utility, counts = front.expressions(copy)
+        restrict(copy, gripped, configurations, utility, k, previous)
+        copy.maximize(goal(gripped, configurations, utility, k))
+        front.hint(copy, previous)
+        solver = run._solver(budget, workers)
+        solver.parameters.cp_model_presolve = False  # see _Front
+        code = solve_stoppably(solver, copy, run.stop)
+        status = _STATUS.get(code, "UNKNOWN")
+        if code not in (cp_model.OPTIMAL, cp_model.FEASIBLE):
+            return status, None
+        assignment = front.read(solver, counts)
+        if run.progress:
+            with run._lock:
+                run.progress(f"pareto_{k}", solver.objective_value, solver.best_objective_bound)
+        return status, assignment
+
+    def solve(k, previous, workers, copy):
+        if run.remaining() <= 0 or run.stopped:
+            return "NOT_SOLVED", None
+        budget = min(per_point, run.remaining())
+        if copy is not None:
+            return solve_counts(k, previous, workers, copy, budget)
+
+        def make():
             cm = run.model()
-            cm.model.add(cm.configurations <= k)
+            restrict(cm.model, cm.gripped, cm.configurations, cm.utility, k, previous)
             return cm
 
-        # The point k - 1 is a plan with at most k configurations: start from it, and
-        # never report less than it (the front cannot fall as k grows).
-        hint = previous if k > k_star else None
-        status, assignment, value, bound, _ = run.verified(
+        status, assignment, *_ = run.verified(
             f"pareto_{k}",
             make,
-            lambda cm: cm.gripped * weight + cm.utility,
+            lambda cm: goal(cm.gripped, cm.configurations, cm.utility, k),
             "max",
-            hint,
-            budget=per_point,
+            previous,
+            budget=budget,
+            workers=workers,
         )
+        return status, assignment
+
+    # One model for every point: each solves a copy with its own bound.
+    copies = {k: None if front is None else front.model.clone() for k in todo}
+    solved = {}
+    if threads > 1:
+        from concurrent.futures import ThreadPoolExecutor
+
+        each = max(1, settings.workers // threads)
+        with ThreadPoolExecutor(threads) as pool:
+            futures = {
+                k: pool.submit(solve, k, best if k > k_star else None, each, copies[k])
+                for k in todo
+            }
+            solved = {k: f.result() for k, f in futures.items()}
+    else:
+        previous = None
+        for k in range(1, upper + 1):
+            if k == k_star:
+                previous = best
+                continue
+            solved[k] = solve(k, previous, None, copies[k])
+            if solved[k][1] is not None:
+                previous = solved[k][1]
+
+    points = []
+    previous = None  # the assignment of the point k - 1
+    for k in range(1, upper + 1):
+        status, assignment = (run.main_status, best) if k == k_star else solved[k]
+        if status == "NOT_SOLVED":
+            points.append({"configurations": k, "status": status})
+            continue
         if previous is not None and (
             assignment is None or _score(data, assignment) < _score(data, previous)
         ):
             assignment = previous
         if assignment is None:
-            front.append({"configurations": k, "status": status})
+            points.append({"configurations": k, "status": status})
             continue
-        front.append(point(k, assignment, status))
-        if k > k_star:
-            previous = assignment
-    return front
+        points.append(
+            {
+                "configurations": k,
+                "used": _count_configs(data, assignment),
+                "gripped": int((assignment >= 0).sum()),
+                "utility": _utility(data, assignment) / UTILITY_SCALE,
+                "status": status,
+            }
+        )
+        previous = assignment
+    return points
 
 
 def _score(data: CoverData, assignment) -> tuple:
