@@ -316,7 +316,7 @@ def representatives(data: CoverData, excluded=()) -> np.ndarray:
     return np.sort(ranked[first])
 
 
-def undominated_sequences(data: CoverData, excluded=(), tie=None) -> np.ndarray:
+def undominated_sequences(data: CoverData, excluded=(), tie=None, known=None) -> np.ndarray:
     """Return the sequences, sorted, that no optimum of the lexicographic cover can do without.
 
     Sequence *a* dominates sequence *b* when *a* grips every part *b* grips (by their
@@ -335,8 +335,7 @@ def undominated_sequences(data: CoverData, excluded=(), tie=None) -> np.ndarray:
 
     Each sequence is compared with those kept so far, the likeliest dominators first
     (most parts, most utility, fewest modules); every one dropped is dominated by one kept,
-    so the optimum over the kept sequences is the optimum over all. Valid only when every
-    representative passes the oracle (a dominating candidate that collides proves nothing).
+    so the optimum over the kept sequences is the optimum over all.
 
     Parameters
     ----------
@@ -345,11 +344,19 @@ def undominated_sequences(data: CoverData, excluded=(), tie=None) -> np.ndarray:
         Candidates known to fail the oracle.
     tie : (C,) int, optional
         The seeded tie-break of stage 3 (smaller wins); None: ties keep both sequences.
+    known : (C,) int, optional
+        The oracle's verdicts so far: 1 passes, -1 fails, 0 not asked. Given, only
+        representatives that passed may dominate (one that collides proves nothing), and a
+        representative not yet asked is judged by what it could turn out to be: itself or,
+        should it fail, a candidate of no more utility with any tie-break among equals.
+        None: every representative is taken to pass.
 
     Returns
     -------
     (S,) int
     """
+    if known is not None:
+        excluded = np.union1d(np.asarray(excluded, dtype=np.int64), np.flatnonzero(known < 0))
     reps = representatives(data, excluded)
     if reps.size == 0:
         return reps
@@ -358,11 +365,25 @@ def undominated_sequences(data: CoverData, excluded=(), tie=None) -> np.ndarray:
     n_seqs = len(seqs)
     covered = np.zeros((n_seqs, data.n_parts), dtype=bool)
     covered[col, cand[:, 0]] = True
+    passed = covered.copy()
+    if known is not None:
+        passed[col, cand[:, 0]] = known[reps] > 0
     utility = np.zeros((n_seqs, data.n_parts), dtype=np.int64)
     utility[col, cand[:, 0]] = data.utility[reps]
     ties = np.zeros((n_seqs, data.n_parts), dtype=np.int64)
+    lowest = ties.copy()  # the smallest tie-break a part's candidate on a sequence may have
     if tie is not None:
-        ties[col, cand[:, 0]] = np.asarray(tie, dtype=np.int64)[reps]
+        tie = np.asarray(tie, dtype=np.int64)
+        ties[col, cand[:, 0]] = tie[reps]
+        lowest[:] = ties
+        if known is not None:
+            live = np.setdiff1d(np.arange(len(data.candidates)), excluded)
+            live = live[np.isin(data.candidates[live, 2], seqs)]
+            s_live = np.searchsorted(seqs, data.candidates[live, 2])
+            p_live = data.candidates[live, 0]
+            equal = data.utility[live] == utility[s_live, p_live]
+            np.minimum.at(lowest, (s_live[equal], p_live[equal]), tie[live[equal]])
+            lowest[passed] = ties[passed]
     lengths = np.array([len(data.sequences[s]) for s in seqs], dtype=np.int64)
     order = np.lexsort((seqs, lengths, -utility.sum(axis=1), -covered.sum(axis=1)))
     kept = []
@@ -371,8 +392,8 @@ def undominated_sequences(data: CoverData, excluded=(), tie=None) -> np.ndarray:
             k = np.asarray(kept)
             parts = covered[b]
             u_a, u_b = utility[np.ix_(k, parts)], utility[b, parts]
-            t_a, t_b = ties[np.ix_(k, parts)], ties[b, parts]
-            grips = covered[np.ix_(k, parts)].all(axis=1) & (u_a >= u_b).all(axis=1)
+            t_a, t_b = ties[np.ix_(k, parts)], lowest[b, parts]
+            grips = passed[np.ix_(k, parts)].all(axis=1) & (u_a >= u_b).all(axis=1)
             better = (u_a > u_b).all(axis=1)
             wins_ties = ((u_a > u_b) | (t_a < t_b)).all(axis=1)
             length = lengths[k]
@@ -726,6 +747,30 @@ class _Stages:
             hint = assignment.copy()
             hint[np.isin(hint, bad)] = -1
 
+    def verify_undominated(self):
+        """Check the representatives of the undominated sequences until they all pass.
+
+        The sequences that would be undominated if every representative passed are
+        checked first; then, with what the oracle said, the undominated ones are found
+        again (only passed representatives dominate, unchecked ones are judged by what
+        they could turn out to be) and the new ones checked, until every representative
+        of every undominated sequence has passed. The other sequences need no checks: a
+        passed one beats each. A part none of them grips then had all its candidates
+        checked and failed. Returns the sequences, or None when a stop or the time limit
+        cut it short.
+        """
+        known = self.oracle.known
+        keep = undominated_sequences(self.data, self.oracle.failed, self.tie)
+        while True:
+            reps = representatives(self.data, self.oracle.failed)
+            todo = reps[np.isin(self.data.candidates[reps, 2], keep) & (known[reps] == 0)]
+            if todo.size == 0:
+                return keep
+            if self.stopped or self.remaining() <= 0:
+                return None
+            self.oracle.check(todo)
+            keep = undominated_sequences(self.data, (), self.tie, known=known)
+
     def verify_representatives(self) -> bool:
         """Check every (part, sequence) representative until all that remain pass.
 
@@ -829,9 +874,8 @@ def solve_cover(
     # Every candidate that can take part in an optimum is checked before the first solve:
     # the solves then meet no unverified candidate, and the dominated sequences can go.
     # Cut short (stop, time limit), the lazy checks of each solve take over, over all.
-    keep = None
-    if run.verify_representatives():
-        keep = undominated_sequences(data, cache.failed, run.tie)
+    keep = run.verify_undominated()
+    if keep is not None:
         reps = representatives(data, cache.failed)
         among = reps[np.isin(data.candidates[reps, 2], keep)]
         greedy = greedy_cover(data, cache, settings.max_configs, among=among)
@@ -889,10 +933,11 @@ def solve_cover(
         tie = sum(int(run.tie[c]) * var for c, var in cm.pick.items())
         return cm.utility * tie_range - modules * tie_scale - tie
 
-    # The utility stage is the long solve: every candidate that can take part has been
-    # asked about, so the solution it ends with is verified even when the time limit
+    # The utility stage is the long solve: every candidate that can take part is asked
+    # about first, so the solution it ends with is verified even when the time limit
     # stops it (a second, repairing solve may not fit).
-    run.verify_representatives()
+    if keep_3 is None:
+        run.verify_representatives()
     a3, _, u_bound = stage(
         "utility",
         lexicographic,
