@@ -306,7 +306,9 @@ def representatives(data: CoverData, excluded=()) -> np.ndarray:
     configurations, no less utility). So only the best not yet known to fail takes part;
     when it fails, the next best comes in.
     """
-    live = np.setdiff1d(np.arange(len(data.candidates)), np.asarray(excluded, dtype=np.int64))
+    alive = np.ones(len(data.candidates), dtype=bool)
+    alive[np.asarray(excluded, dtype=np.int64)] = False
+    live = np.flatnonzero(alive)
     if live.size == 0:
         return live
     part, seq = data.candidates[live, 0], data.candidates[live, 2]
@@ -377,8 +379,9 @@ def undominated_sequences(data: CoverData, excluded=(), tie=None, known=None) ->
         ties[col, cand[:, 0]] = tie[reps]
         lowest[:] = ties
         if known is not None:
-            live = np.setdiff1d(np.arange(len(data.candidates)), excluded)
-            live = live[np.isin(data.candidates[live, 2], seqs)]
+            alive = np.ones(len(data.candidates), dtype=bool)
+            alive[excluded] = False
+            live = np.flatnonzero(alive & np.isin(data.candidates[:, 2], seqs))
             s_live = np.searchsorted(seqs, data.candidates[live, 2])
             p_live = data.candidates[live, 0]
             equal = data.utility[live] == utility[s_live, p_live]
@@ -484,6 +487,17 @@ def _read(solver, cm: CoverModel, data: CoverData) -> np.ndarray:
     return assignment
 
 
+@dataclass(frozen=True, slots=True)
+class _Terms:
+    """Expressions and variables of one copy of the counting model."""
+
+    gripped: object
+    configurations: object
+    utility: object
+    build: list
+    counts: dict
+
+
 class _Front:
     """The Pareto points' model: parts that are alike counted, not told apart.
 
@@ -561,23 +575,25 @@ class _Front:
         levels = data.flex_levels[1:]
         return data.flex_weight >= 0 and bool((np.diff(levels) >= 0).all())
 
-    def expressions(self, model: cp_model.CpModel):
-        """Gripped parts, configurations, utility and the count variables of a copy."""
+    def terms(self, model: cp_model.CpModel) -> _Terms:
+        """Return the expressions and variables of a copy of the model."""
         var = model.get_int_var_from_proto_index
-        gripped = self.data.n_parts - sum(var(m.index) for m in self.missed)
-        configurations = sum(var(b.index) for b in self.build)
-        utility = sum(g * var(y.index) for y, g in self.gains)
-        counts = {key: var(y.index) for key, y in self.count.items()}
-        return gripped, configurations, utility, counts
+        return _Terms(
+            gripped=self.data.n_parts - sum(var(m.index) for m in self.missed),
+            configurations=sum(var(b.index) for b in self.build),
+            utility=sum(g * var(y.index) for y, g in self.gains),
+            build=[var(b.index) for b in self.build],
+            counts={key: var(y.index) for key, y in self.count.items()},
+        )
 
     def hint(self, model: cp_model.CpModel, assignment) -> None:
         """Hint a copy with an assignment that uses only this model's sequences."""
         if assignment is None:
             return
         picked = assignment[assignment >= 0]
-        col = np.searchsorted(self.sequences, self.data.candidates[picked, 2])
         if not np.isin(self.data.candidates[picked, 2], self.sequences).all():
             return
+        col = np.searchsorted(self.sequences, self.data.candidates[picked, 2])
         var = model.get_int_var_from_proto_index
         served = np.bincount(col, minlength=len(self.sequences))
         level = self.level_of[served]
@@ -592,6 +608,37 @@ class _Front:
         missed = np.bincount(self.kind[assignment < 0], minlength=len(self.members))
         for t, m in enumerate(self.missed):
             model.add_hint(var(m.index), int(missed[t]))
+
+    def solve(self, run, name, constrain, sense, hint, budget, workers=None):
+        """Solve a copy of the model with what ``constrain(model, terms)`` adds.
+
+        ``constrain`` adds the solve's constraints and returns its objective.
+
+        Returns
+        -------
+        (status, assignment, objective value, bound)
+            The assignment is None when none was found in time.
+        """
+        with run._lock:
+            model = self.model.clone()
+        terms = self.terms(model)
+        objective = constrain(model, terms)
+        if sense == "max":
+            model.maximize(objective)
+        else:
+            model.minimize(objective)
+        self.hint(model, hint)
+        solver = run.solver(budget, workers)
+        solver.parameters.cp_model_presolve = False  # see the class docstring
+        code = solve_stoppably(solver, model, run.stop)
+        status = _STATUS.get(code, "UNKNOWN")
+        if code not in (cp_model.OPTIMAL, cp_model.FEASIBLE):
+            return status, None, None, None
+        value, bound = solver.objective_value, solver.best_objective_bound
+        if run.progress and name is not None:
+            with run._lock:
+                run.progress(name, value, bound)
+        return status, self.read(solver, terms.counts), value, bound
 
     def read(self, solver: cp_model.CpSolver, counts: dict) -> np.ndarray:
         """Return a solution's assignment: each type's parts, in order, to its counts."""
@@ -636,7 +683,7 @@ class _Stages:
             self.build_seconds += time.perf_counter() - t
         return cm
 
-    def _solver(self, budget: float, workers: int | None = None) -> cp_model.CpSolver:
+    def solver(self, budget: float, workers: int | None = None) -> cp_model.CpSolver:
         solver = cp_model.CpSolver()
         solver.parameters.max_time_in_seconds = max(0.05, budget)
         solver.parameters.num_workers = workers or self.settings.workers
@@ -675,7 +722,7 @@ class _Stages:
             cm.model.add_hint(var, served[s])
             cm.model.add_hint(cm.flex[s], int(table[served[s]]))
 
-    def verified(self, name, make, objective, sense, hint, budget=None, workers=None):
+    def verified(self, name, make, objective, sense, hint, budget=None, workers=None, report=True):
         """Solve, verify every assignment with the oracle, exclude failures, repeat.
 
         Parameters
@@ -692,6 +739,8 @@ class _Stages:
             Seconds this stage may take (default: all that remain).
         workers : int, optional
             CP-SAT workers (default: the settings').
+        report : bool
+            Tell ``progress`` about the verified solution.
 
         Returns
         -------
@@ -713,7 +762,7 @@ class _Stages:
             else:
                 cm.model.minimize(objective(cm))
             self.hint(cm, hint)
-            solver = self._solver(budget, workers)
+            solver = self.solver(budget, workers)
             code = solve_stoppably(solver, cm.model, self.stop)
             iterations += 1
             status = _STATUS.get(code, "UNKNOWN")
@@ -740,7 +789,7 @@ class _Stages:
                         np.flatnonzero(np.isin(self.data.candidates[:, 0], failing_parts))
                     )
             if bad.size == 0:
-                if self.progress:
+                if self.progress and report:
                     with self._lock:
                         self.progress(name, value, bound)
                 return status, assignment, value, bound, iterations
@@ -928,34 +977,52 @@ def solve_cover(
     lengths = np.array([len(q) + 2 for q in data.sequences], dtype=np.int64)
     tie_range = (int(lengths.max(initial=2)) * max(1, k_star) + 1) * tie_scale
 
-    def lexicographic(cm):
-        modules = sum(int(lengths[s]) * var for s, var in cm.build.items())
-        tie = sum(int(run.tie[c]) * var for c, var in cm.pick.items())
-        return cm.utility * tie_range - modules * tie_scale - tie
+    def modules(cm):
+        return sum(int(lengths[s]) * var for s, var in cm.build.items())
 
-    # The utility stage is the long solve: every candidate that can take part is asked
-    # about first, so the solution it ends with is verified even when the time limit
-    # stops it (a second, repairing solve may not fit).
-    if keep_3 is None:
-        run.verify_representatives()
-    a3, _, u_bound = stage(
-        "utility",
-        lexicographic,
-        "max",
-        best,
-        fixes=[lambda cm: cm.gripped == g_star, lambda cm: cm.configurations == k_star],
-        sequences=keep_3,
-    )
-    if a3 is not None:
-        best = a3
+    def tie(cm):
+        return sum(int(run.tie[c]) * var for c, var in cm.pick.items())
+
+    def lexicographic(cm):
+        return cm.utility * tie_range - modules(cm) * tie_scale - tie(cm)
+
+    front = None
+    if keep is not None and _Front.applies(data):
+        t = time.perf_counter()
+        front = _Front(data, cache.failed, keep)
+        run.build_seconds += time.perf_counter() - t
+    phased = None
+    if front is not None and keep_3 is not None:
+        phased = _utility_in_phases(run, data, front, best, g_star, k_star, lengths, tie)
+    if phased is not None:
+        best, u_bound, record = phased
+        stages.append(record)
+        if record["status"] != "OPTIMAL":
+            status_all = "FEASIBLE"
+    else:
+        # The utility stage is the long solve: every candidate that can take part is
+        # asked about first, so the solution it ends with is verified even when the time
+        # limit stops it (a second, repairing solve may not fit).
+        if keep_3 is None:
+            run.verify_representatives()
+        a3, _, u_bound = stage(
+            "utility",
+            lexicographic,
+            "max",
+            best,
+            fixes=[lambda cm: cm.gripped == g_star, lambda cm: cm.configurations == k_star],
+            sequences=keep_3,
+        )
+        if a3 is not None:
+            best = a3
+        if u_bound is not None:
+            # The bound is on utility * tie_range minus terms in [0, tie_range).
+            u_bound = float(np.ceil(u_bound / tie_range - 1e-9))
     u_value = _utility(data, best)
     utility_record = stages[-1]
     if utility_record["objective"] is not None:
         # Report the utility stage in utility units, not its lexicographic composite.
         utility_record["objective"] = u_value / UTILITY_SCALE
-    if u_bound is not None:
-        # The bound is on utility * tie_range minus terms in [0, tie_range).
-        u_bound = float(np.ceil(u_bound / tie_range - 1e-9))
     u_bound = max(u_value, u_bound if u_bound is not None else u_value)
     if utility_record["bound"] is not None:
         utility_record["bound"] = u_bound / UTILITY_SCALE
@@ -967,11 +1034,6 @@ def solve_cover(
     if settings.pareto and not run.stopped:
         # The points compare values only, which a dominated sequence never improves when
         # flexibility levels do not fall with the share (see undominated_sequences).
-        front = None
-        if keep is not None and _Front.applies(data):
-            t = time.perf_counter()
-            front = _Front(data, cache.failed, keep)
-            run.build_seconds += time.perf_counter() - t
         pareto = _pareto(run, data, best, k_star, g_star, g_proven, front)
     gap = 0.0 if u_bound <= 0 else max(0.0, (u_bound - u_value) / u_bound)
     if status_all == "NO_SOLUTION" and (best >= 0).any():
@@ -994,6 +1056,68 @@ def solve_cover(
         solve_seconds=time.perf_counter() - start,
         stopped=run.stopped,
     )
+
+
+def _utility_in_phases(run, data, front, hint, g_star, k_star, lengths, tie):
+    """Solve stage 3 as three solves with the optimum of its lexicographic composite.
+
+    The most utility U* and then the fewest modules M* with it are values, found on the
+    counting model (:class:`_Front`); the seeded tie-break tells candidates apart, so the
+    last solve, the smallest tie-break with utility >= U* and modules <= M*, is on the
+    per-part model. Three small proofs in place of one whose objective spans 13 digits
+    (200 parts: about 1 s against 3 to 5 s).
+
+    Returns
+    -------
+    (assignment, utility bound, stage record) or None
+        None when the first solve found nothing in time (the caller solves the composite).
+    """
+    t = time.perf_counter()
+
+    def fixed(model, x):
+        model.add(x.gripped == g_star)
+        model.add(x.configurations == k_star)
+
+    def most_utility(model, x):
+        fixed(model, x)
+        return x.utility
+
+    status_u, a_u, _, bound = front.solve(
+        run, "utility", most_utility, "max", hint, run.remaining()
+    )
+    if a_u is None:
+        return None
+    u_star = _utility(data, a_u)
+
+    def fewest_modules(model, x):
+        fixed(model, x)
+        model.add(x.utility >= u_star)
+        return sum(
+            int(lengths[s]) * b for s, b in zip(front.sequences.tolist(), x.build, strict=True)
+        )
+
+    status_m, a_m, _, _ = front.solve(run, None, fewest_modules, "min", a_u, run.remaining())
+    a_m = a_u if a_m is None else a_m
+    m_star = int(lengths[np.unique(data.candidates[a_m[a_m >= 0], 2])].sum())
+
+    def make():
+        cm = run.model(front.sequences)
+        cm.model.add(cm.gripped == g_star)
+        cm.model.add(cm.configurations == k_star)
+        cm.model.add(cm.utility >= u_star)
+        cm.model.add(sum(int(lengths[s]) * var for s, var in cm.build.items()) <= m_star)
+        return cm
+
+    status_t, a_t, _, _, iterations = run.verified(
+        "utility", make, lambda cm: -tie(cm), "max", a_m, report=False
+    )
+    assignment = a_m if a_t is None else a_t
+    proven = status_u == status_m == status_t == "OPTIMAL"
+    u_bound = None if bound is None else float(np.floor(bound + 1e-9))
+    record = run.record(
+        "utility", "OPTIMAL" if proven else "FEASIBLE", u_star, u_bound, 2 + iterations, t
+    )
+    return assignment, u_bound, record
 
 
 def _count_configs(data, assignment) -> int:
@@ -1053,29 +1177,20 @@ def _pareto(run: _Stages, data: CoverData, best, k_star, g_star, g_proven, front
         # Gripped parts, then utility, then the fewest configurations.
         return (gripped * weight + utility) * (k + 1) - configurations
 
-    def solve_counts(k, previous, workers, copy, budget):
-        gripped, configurations, utility, counts = front.expressions(copy)
-        restrict(copy, gripped, configurations, utility, k, previous)
-        copy.maximize(goal(gripped, configurations, utility, k))
-        front.hint(copy, previous)
-        solver = run._solver(budget, workers)
-        solver.parameters.cp_model_presolve = False  # see _Front
-        code = solve_stoppably(solver, copy, run.stop)
-        status = _STATUS.get(code, "UNKNOWN")
-        if code not in (cp_model.OPTIMAL, cp_model.FEASIBLE):
-            return status, None
-        assignment = front.read(solver, counts)
-        if run.progress:
-            with run._lock:
-                run.progress(f"pareto_{k}", solver.objective_value, solver.best_objective_bound)
-        return status, assignment
-
-    def solve(k, previous, workers, copy):
+    def solve(k, previous, workers):
         if run.remaining() <= 0 or run.stopped:
             return "NOT_SOLVED", None
         budget = min(per_point, run.remaining())
-        if copy is not None:
-            return solve_counts(k, previous, workers, copy, budget)
+        if front is not None:
+
+            def constrain(model, x):
+                restrict(model, x.gripped, x.configurations, x.utility, k, previous)
+                return goal(x.gripped, x.configurations, x.utility, k)
+
+            status, assignment, *_ = front.solve(
+                run, f"pareto_{k}", constrain, "max", previous, budget, workers
+            )
+            return status, assignment
 
         def make():
             cm = run.model()
@@ -1093,18 +1208,13 @@ def _pareto(run: _Stages, data: CoverData, best, k_star, g_star, g_proven, front
         )
         return status, assignment
 
-    # One model for every point: each solves a copy with its own bound.
-    copies = {k: None if front is None else front.model.clone() for k in todo}
     solved = {}
     if threads > 1:
         from concurrent.futures import ThreadPoolExecutor
 
         each = max(1, settings.workers // threads)
         with ThreadPoolExecutor(threads) as pool:
-            futures = {
-                k: pool.submit(solve, k, best if k > k_star else None, each, copies[k])
-                for k in todo
-            }
+            futures = {k: pool.submit(solve, k, best if k > k_star else None, each) for k in todo}
             solved = {k: f.result() for k, f in futures.items()}
     else:
         previous = None
@@ -1112,7 +1222,7 @@ def _pareto(run: _Stages, data: CoverData, best, k_star, g_star, g_proven, front
             if k == k_star:
                 previous = best
                 continue
-            solved[k] = solve(k, previous, None, copies[k])
+            solved[k] = solve(k, previous, None)
             if solved[k][1] is not None:
                 previous = solved[k][1]
 
