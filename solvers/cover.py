@@ -992,7 +992,10 @@ def solve_cover(
         front = _Front(data, cache.failed, keep)
         run.build_seconds += time.perf_counter() - t
     phased = None
-    if front is not None and keep_3 is not None:
+    # In phases where alike parts make the counting model small (it is then the faster:
+    # 200 parts of the spectrum and its variants, 34 types, 1 s against 3 to 5 s); parts
+    # all unlike, the per-part composite (a random 40-part instance: 8 s against 48 s).
+    if front is not None and keep_3 is not None and 2 * len(front.members) <= data.n_parts:
         phased = _utility_in_phases(run, data, front, best, g_star, k_star, lengths, tie)
     if phased is not None:
         best, u_bound, record = phased
