@@ -1,15 +1,18 @@
 """Benchmark: family plans with kit wbk-paper, end to end (grasps included).
 
-1. The 35-part workpiece spectrum with each gripper: is the cover proven optimal, in how long.
-   With ``--compare``, the same through the sequence model, and whether it finds the same
-   optimum.
+1. The 35-part workpiece spectrum with each gripper: is the cover proven optimal, every
+   Pareto point with it, in how long. With ``--compare``, the same through the sequence
+   model, and whether it finds the same optimum.
 2. Families of 25, 50, 100 and 200 parts (the spectrum plus seeded random variants) with the
    EGL 90: wall time per step, the optimiser's status and gap, and the process's peak memory.
 
-Prints JSON. Targets on a 2-core machine: the spectrum proven optimal in <= 60 s per gripper;
-200 parts in <= 5 min with the gap reported; peak memory <= 4 GB.
+Each run is repeated ``--repeat`` times and the fastest reported (with every run's seconds:
+the machine is shared, so timings vary). Prints JSON. Targets on a 2-core machine: the
+spectrum with either gripper, every stage and Pareto point proven, in <= 3 s of cover
+(``timings.cover``: the optimiser and the collision checks it asks for) and <= 5 s end to
+end; 200 parts proven in <= 30 s; peak memory <= 4 GB.
 
-    python experiments/bench_family.py [--sizes 25,50,100,200] [--time-limit S]
+    python experiments/bench_family.py [--sizes 25,50,100,200] [--time-limit S] [--repeat N]
 """
 
 import argparse
@@ -31,17 +34,27 @@ def family_of(n: int, seed: int = 7) -> list:
     return parts + list(random_family(n - len(parts), seed).values())
 
 
-def run(parts, gripper, time_limit, model="enumerate") -> dict:
-    start = time.perf_counter()
-    plan = plan_family(parts, gripper, "wbk-paper", Settings(time_limit=time_limit), model=model)
-    took = time.perf_counter() - start
+def run(parts, gripper, time_limit, model="enumerate", repeat=1) -> dict:
+    """Plan ``repeat`` times; return the fastest run's figures and every run's seconds."""
+    runs = []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        plan = plan_family(
+            parts, gripper, "wbk-paper", Settings(time_limit=time_limit), model=model
+        )
+        runs.append((time.perf_counter() - start, plan))
+    took, plan = min(runs, key=lambda r: r[0])
     stages = plan.solver["stages"]
+    statuses = [s["status"] for s in stages] + [p["status"] for p in plan.pareto]
     return {
         "parts": len(parts),
         "gripper": gripper,
         "seconds": round(took, 2),
+        "runs": [round(t, 2) for t, _ in runs],
+        "cover_seconds": round(plan.timings.get("cover", 0.0), 3),
         "timings": {k: round(v, 3) for k, v in plan.timings.items()},
         "status": plan.status,
+        "proven": plan.status == "OPTIMAL" and all(s == "OPTIMAL" for s in statuses),
         "stages": {s["stage"]: s["status"] for s in stages},
         "main_stages_seconds": round(sum(s["seconds"] for s in stages), 2),
         "gripped": plan.gripped,
@@ -67,6 +80,7 @@ def main():
     ap.add_argument("--sizes", default="25,50,100,200")
     ap.add_argument("--time-limit", type=float, default=60.0)
     ap.add_argument("--skip-spectrum", action="store_true")
+    ap.add_argument("--repeat", type=int, default=1, help="runs per row; the fastest is kept")
     ap.add_argument(
         "--compare", action="store_true", help="also plan the spectrum through the sequence model"
     )
@@ -74,7 +88,9 @@ def main():
     rows = []
     if not args.skip_spectrum:
         for gripper in ("schunk-egl-90", "schunk-egi-80"):
-            rows.append(run(list(spectrum().values()), gripper, args.time_limit))
+            rows.append(
+                run(list(spectrum().values()), gripper, args.time_limit, repeat=args.repeat)
+            )
     compare = []
     if args.compare:
         for gripper in ("schunk-egl-90", "schunk-egi-80"):
@@ -88,13 +104,13 @@ def main():
     scaling = []
     for n in (int(x) for x in args.sizes.split(",") if x):
         limit = max(args.time_limit, 60.0 * n / 50)
-        scaling.append(run(family_of(n), "schunk-egl-90", limit))
+        scaling.append(run(family_of(n), "schunk-egl-90", limit, repeat=args.repeat))
     print(
         json.dumps(
             {
                 "benchmark": "family",
                 "kit": "wbk-paper",
-                "machine": machine(),
+                "machine": machine(repeat=args.repeat),
                 "spectrum": rows,
                 "sequence_model_on_the_spectrum": compare,
                 "scaling": scaling,
