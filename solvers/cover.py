@@ -3,12 +3,16 @@
 Columns are module sequences that passed the object-independent rules; a *candidate* is a
 (part, grasp, sequence) triple that passed the cheap object-dependent rules (stroke, table,
 housing, moments). Whether a candidate's motion is collision-free is asked of an *oracle*
-(the FCL sweeps). Of the candidates of one part on one sequence only the best can take part
-in an optimum (its *representative*), so the oracle is asked about representatives first,
-the next best coming in where one fails, until every representative passes; the optimiser
-then never meets an unverified candidate. CP-SAT cannot add constraints during search, so
-the solves still check every assignment they return and, should one fail, cut it and solve
-again from a hint. Every plan returned has passed the oracle.
+(the FCL sweeps), and only where the answer matters. Of the candidates of one part on one
+sequence only the best that passes can take part in an optimum (its *representative*,
+:func:`representatives`); a sequence that grips a subset of the parts another grips, none of
+them better, can take part in none (it is *dominated*, :func:`undominated_sequences`; on the
+35-part spectrum 9 of 104 sequences are not). So the oracle is asked about the
+representatives of the undominated sequences, the next best coming in where one fails, until
+all of them pass, and the stages are solved over those sequences alone. CP-SAT cannot add
+constraints during search: should a solve still meet an unverified candidate (the checks cut
+short by a stop or the time limit), every assignment it returns is checked, each failure cut,
+and it solves again from a hint. Every plan returned has passed the oracle.
 
 The objective is lexicographic, solved in stages, each optimal before the next begins:
 
@@ -26,14 +30,10 @@ among equal-utility plans: a CP-SAT stage "fewest changes subject to optimal uti
 not proven optimal within 100 s on the 35-part spectrum, so the number of modules to mount
 stands in for it in the tie-break of stage 3.
 
-A Pareto front (best utility with at most 1, 2, ... configurations) is solved the same way,
-each point proven on its own, serially or in parallel.
-
-Most sequences cannot be part of any optimum: a sequence that grips a subset of the parts
-another grips, none of them better, is *dominated* (:func:`undominated_sequences`), and the
-stages and the front are solved over the undominated ones only (on the 35-part spectrum, 9 of
-104 sequences), which leaves each optimum where it was and makes each proof a fraction of a
-second.
+A Pareto front (best utility with at most 1, 2, ... configurations) is solved point by
+point, each proven on its own, serially or in parallel, on a model that counts parts alike
+on every sequence together (:class:`_Front`); where many parts are alike, the values of
+stage 3 (utility, then modules) are found on it too.
 """
 
 from __future__ import annotations
@@ -499,10 +499,11 @@ class _Terms:
 
 
 class _Front:
-    """The Pareto points' model: parts that are alike counted, not told apart.
+    """The counting model: parts that are alike counted, not told apart.
 
-    The points are values (gripped parts, utility, configurations used), so two parts with
-    the same utility on every sequence are interchangeable: one integer per (type of part,
+    The Pareto points are values (gripped parts, utility, configurations used), and so are
+    the utility and the modules of stage 3, so two parts with the same utility on every
+    sequence are interchangeable there: one integer per (type of part,
     sequence, flexibility level) counts the parts of a type a sequence grips at that level
     (200 parts of the spectrum and its variants are 34 types over 16 sequences). Flexibility
     is linear per level: a part in a group at level L earns ``flex_weight * L``, and a group
@@ -512,8 +513,8 @@ class _Front:
     level links ``y <= n z`` into enforced clauses whose relaxation is weak, so it is off
     (200 parts, 4 configurations: 0.4 s against 25 s with the per-part element model).
 
-    The model is built once; each point solves a copy with its bound on the number of
-    configurations. Only verified representatives on ``sequences`` take part.
+    The model is built once; each solve works on a copy with its own bounds. Only the
+    representatives on ``sequences`` take part, all of them verified.
     """
 
     def __init__(self, data: CoverData, excluded, sequences):
@@ -810,15 +811,18 @@ class _Stages:
         """
         known = self.oracle.known
         keep = undominated_sequences(self.data, self.oracle.failed, self.tie)
+        judged = False  # keep was found from the verdicts, not as if all passed
         while True:
             reps = representatives(self.data, self.oracle.failed)
             todo = reps[np.isin(self.data.candidates[reps, 2], keep) & (known[reps] == 0)]
-            if todo.size == 0:
+            if todo.size == 0 and judged:
                 return keep
-            if self.stopped or self.remaining() <= 0:
-                return None
-            self.oracle.check(todo)
+            if todo.size:
+                if self.stopped or self.remaining() <= 0:
+                    return None
+                self.oracle.check(todo)
             keep = undominated_sequences(self.data, (), self.tie, known=known)
+            judged = True
 
     def verify_representatives(self) -> bool:
         """Check every (part, sequence) representative until all that remain pass.
@@ -898,9 +902,9 @@ def solve_cover(
     data : CoverData
     oracle : callable
         ``oracle(candidates: (n,) int) -> (n,) bool``, True where the candidate's motion is
-        collision-free. Asked about the representatives of each (part, sequence) pair, and
-        the next best where one fails (see :func:`representatives`); may be called from
-        more than one thread, one call at a time.
+        collision-free. Asked about the representatives (:func:`representatives`) of the
+        undominated sequences (:func:`undominated_sequences`), the next best where one
+        fails; may be called from more than one thread, one call at a time.
     settings : CoverSettings
     progress : callable, optional
         ``progress(stage, objective, bound)`` after each verified improving solution.
@@ -996,7 +1000,7 @@ def solve_cover(
     # 200 parts of the spectrum and its variants, 34 types, 1 s against 3 to 5 s); parts
     # all unlike, the per-part composite (a random 40-part instance: 8 s against 48 s).
     if front is not None and keep_3 is not None and 2 * len(front.members) <= data.n_parts:
-        phased = _utility_in_phases(run, data, front, best, g_star, k_star, lengths, tie)
+        phased = _utility_in_phases(run, data, front, best, g_star, k_star, lengths, modules, tie)
     if phased is not None:
         best, u_bound, record = phased
         stages.append(record)
@@ -1061,7 +1065,7 @@ def solve_cover(
     )
 
 
-def _utility_in_phases(run, data, front, hint, g_star, k_star, lengths, tie):
+def _utility_in_phases(run, data, front, hint, g_star, k_star, lengths, modules, tie):
     """Solve stage 3 as three solves with the optimum of its lexicographic composite.
 
     The most utility U* and then the fewest modules M* with it are values, found on the
@@ -1108,7 +1112,7 @@ def _utility_in_phases(run, data, front, hint, g_star, k_star, lengths, tie):
         cm.model.add(cm.gripped == g_star)
         cm.model.add(cm.configurations == k_star)
         cm.model.add(cm.utility >= u_star)
-        cm.model.add(sum(int(lengths[s]) * var for s, var in cm.build.items()) <= m_star)
+        cm.model.add(modules(cm) <= m_star)
         return cm
 
     status_t, a_t, _, _, iterations = run.verified(
