@@ -15,6 +15,7 @@ from fingerplan.solvers.cover import (
     solve_cover,
     undominated_sequences,
 )
+from fingerplan.stop import StopRequest
 
 
 def _instance(rng, n_parts=5, n_seqs=5, n_grasps=2, density=0.5, values=30, flex_levels=None):
@@ -382,3 +383,26 @@ def test_oracle_asked_about_undominated_representatives_only():
     for p in np.flatnonzero(result.assignment < 0):
         mine = data.candidates[:, 0] == p
         assert asked[mine].all() and fails[mine].all()
+
+
+@pytest.mark.parametrize("when", ["oracle", "progress"])
+def test_a_stop_returns_a_verified_plan(when):
+    # A stop while the oracle is first asked (the checks are cut short: the lazy checks of
+    # each solve take over) or after the first stage's solution.
+    rng = np.random.default_rng(9)
+    data, fails = _instance(rng, n_parts=8, n_seqs=8, density=0.5, values=4)
+    stop = StopRequest()
+
+    def oracle(idx):
+        if when == "oracle":
+            stop.request()
+        return ~fails[idx]
+
+    def progress(*_):
+        if when == "progress":
+            stop.request()
+
+    result = solve_cover(data, oracle, CoverSettings(time_limit=30), progress=progress, stop=stop)
+    assert result.stopped and result.status == "FEASIBLE" and result.pareto == []
+    assert result.gripped > 0
+    assert check_cover(data, result, oracle=lambda idx: ~fails[idx]) == []
