@@ -389,14 +389,26 @@ def undominated_sequences(data: CoverData, excluded=(), tie=None, known=None) ->
             lowest[passed] = ties[passed]
     lengths = np.array([len(data.sequences[s]) for s in seqs], dtype=np.int64)
     order = np.lexsort((seqs, lengths, -utility.sum(axis=1), -covered.sum(axis=1)))
+    # Parts as bits, 64 to a word: whether a kept sequence's passed representatives grip
+    # all of another's parts is a few word operations (most pairs fail it).
+    words = -(-data.n_parts // 64)
+    width = 8 * words
+    as_bits = np.zeros((n_seqs, width), dtype=np.uint8)
+    as_bits[:, : -(-data.n_parts // 8)] = np.packbits(covered, axis=1)
+    cover_bits = as_bits.view(np.uint64)
+    as_bits = np.zeros((n_seqs, width), dtype=np.uint8)
+    as_bits[:, : -(-data.n_parts // 8)] = np.packbits(passed, axis=1)
+    passed_bits = as_bits.view(np.uint64)
     kept = []
     for b in order.tolist():
         if kept:
             k = np.asarray(kept)
+            k = k[((passed_bits[k] & cover_bits[b]) == cover_bits[b]).all(axis=1)]
+        if kept and k.size:
             parts = covered[b]
             u_a, u_b = utility[np.ix_(k, parts)], utility[b, parts]
             t_a, t_b = ties[np.ix_(k, parts)], lowest[b, parts]
-            grips = passed[np.ix_(k, parts)].all(axis=1) & (u_a >= u_b).all(axis=1)
+            grips = (u_a >= u_b).all(axis=1)
             better = (u_a > u_b).all(axis=1)
             wins_ties = ((u_a > u_b) | (t_a < t_b)).all(axis=1)
             length = lengths[k]
