@@ -6,7 +6,8 @@ Grasp families (all seeded):
   corners per pad (8 contacts), random centre of mass offset and friction;
 * ``line``: two line contacts (2 contacts per pad) with soft-finger torsion;
 * ``point``: two point contacts with torsion;
-* ``random``: 8 contacts at random points of a sphere with inward normals, random friction.
+* ``random``: 8 contacts at random points of a sphere with inward normals, random friction
+  (no pads: checked with free normal forces).
 
 Prints JSON: per family and over all grasps the median and p90 wall time (ms) of
 ``epsilon_bracket`` and ``HoldingCheck.check`` (and the process CPU time, which a busy
@@ -95,17 +96,26 @@ def main():
     rng = np.random.default_rng(seed)
     grasps = [(name, make(rng)) for name, make in FAMILIES.items() for _ in range(count)]
 
-    def check_for(points, torsion):
-        # The shared check the pipeline uses: the smallest program that takes the grasp.
-        return holding_check(len(points), torsion is not None and bool(np.any(torsion)))
+    def check_for(points, torsion, name):
+        # The shared check the pipeline uses: the smallest program that takes the grasp;
+        # random contacts are no pads, so their normal forces are free.
+        soft = torsion is not None and bool(np.any(torsion))
+        return holding_check(len(points), soft, normals="free" if name == "random" else "rigid-pad")
 
     points, normals, mu, com, _, torsion = grasps[0][1]
     first, compile_seconds, _ = timed(
-        check_for(points, torsion).check, points, normals, mu, com, 0.5, 600.0, torsion
+        check_for(points, torsion, grasps[0][0]).check,
+        points,
+        normals,
+        mu,
+        com,
+        0.5,
+        600.0,
+        torsion,
     )
     for name in FAMILIES:  # compile every program used before timing
         points, normals, mu, com, _, torsion = next(g for n, g in grasps if n == name)
-        check_for(points, torsion).check(points, normals, mu, com, 0.5, 600.0, torsion)
+        check_for(points, torsion, name).check(points, normals, mu, com, 0.5, 600.0, torsion)
 
     rows = {
         name: {"eps": [], "eps_cpu": [], "hold": [], "hold_cpu": [], "conv": [], "fc": []}
@@ -114,7 +124,7 @@ def main():
     for name, (points, normals, mu, com, r, torsion) in grasps:
         bracket, wall, cpu = timed(epsilon_bracket, points, normals, mu, com, r, torsion)
         held, hold_wall, hold_cpu = timed(
-            check_for(points, torsion).check, points, normals, mu, com, 0.5, 600.0, torsion
+            check_for(points, torsion, name).check, points, normals, mu, com, 0.5, 600.0, torsion
         )
         row = rows[name]
         row["eps"].append(wall)

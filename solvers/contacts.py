@@ -6,10 +6,16 @@ vectors pointing into the part, Coulomb friction ``mu (m,)``, soft-finger torsio
 
 Contact model (Murray, Li and Sastry, *A Mathematical Introduction to Robotic
 Manipulation*, 1994, sec. 5.2, "soft-finger contact"): contact ``i`` transmits a force
-``f = f_n n + f_1 t1 + f_2 t2`` with ``||(f_1, f_2)|| <= mu f_n`` and a moment ``tau n``
-about its normal with ``|tau| <= torsional_mu f_n`` (N mm). Friction and torsion are
-bounded independently; ``torsional_mu = 0`` is a point contact with friction. The moment
-of contact ``i`` about the centre of mass ``c`` is ``(p_i - c) x f + tau n``.
+``f = f_n n + f_1 t1 + f_2 t2`` and a moment ``tau n`` about its normal (N mm);
+``torsional_mu`` (mm) is the largest ``|tau| / f_n``, 0 for a point contact with friction.
+How sliding and twisting share the friction budget is the holding program's choice (see
+:mod:`fingerplan.solvers.holding`). The moment of contact ``i`` about the centre of mass
+``c`` is ``(p_i - c) x f + tau n``.
+
+Contacts of a parallel gripper come in two pads (``side`` 0 and 1). A rigid pad pressed by
+one jaw cannot set the normal forces of its contacts one by one:
+:func:`pad_distribution` gives the forces it can produce (affine over the pad, the two pads'
+gradients opposite).
 """
 
 from __future__ import annotations
@@ -20,9 +26,17 @@ import numpy as np
 
 from fingerplan.model import InputError
 
-__all__ = ["ContactSet", "tangent_basis", "wrench_basis"]
+__all__ = [
+    "ContactSet",
+    "pad_axis",
+    "pad_distribution",
+    "pad_sides",
+    "tangent_basis",
+    "wrench_basis",
+]
 
 _UNIT_TOL = 1e-6
+_SPREAD_TOL = 1e-6  # contacts spread less than this (relative) along a direction: none
 
 
 def _read_only(array: np.ndarray) -> np.ndarray:
@@ -173,4 +187,118 @@ def wrench_basis(contacts: ContactSet, torque_scale: float) -> np.ndarray:
         a, b = (axis + 1) % 3, (axis + 2) % 3
         basis[:, :3, 3 + axis] = arm[:, a, None] * forces[..., b] - arm[:, b, None] * forces[..., a]
     basis[:, 3, 3:] = n / torque_scale
+    return basis
+
+
+PAD_TOL_DEG = 30.0
+"""Largest angle between a contact normal and its pad's axis for :func:`pad_sides`."""
+
+
+def pad_sides(normals) -> np.ndarray:
+    """Return the pad (0 or 1) of each contact of a parallel grasp, from the normals.
+
+    Contacts whose normal points along the first contact's normal are pad 0, those pointing
+    against it pad 1.
+
+    Parameters
+    ----------
+    normals : (m, 3) float
+        Unit normals pointing into the part.
+
+    Returns
+    -------
+    (m,) int
+
+    Raises
+    ------
+    InputError
+        If a normal is more than :data:`PAD_TOL_DEG` off the line of the first one, or all
+        normals point the same way: the contacts are not two opposite pads.
+    """
+    normals = np.asarray(normals, dtype=float)
+    along = normals @ normals[0]
+    if np.any(np.abs(along) < np.cos(np.radians(PAD_TOL_DEG))) or np.all(along > 0):
+        raise InputError(
+            "the contacts are not two opposite pads of a parallel gripper: give each "
+            "contact's pad (side), or check them with free normal forces (normals='free')",
+            "contacts",
+        )
+    return np.where(along > 0, 0, 1).astype(np.int64)
+
+
+def pad_axis(normals, side) -> np.ndarray:
+    """Return the unit axis ``(3,)`` from pad 1 to pad 0: the mean of the pads' normals.
+
+    ``sum(n_i, pad 0) - sum(n_i, pad 1)``, normalised; pad 0's normals point along it.
+    """
+    normals = np.asarray(normals, dtype=float)
+    side = np.asarray(side)
+    axis = normals[side == 0].sum(axis=0) - normals[side == 1].sum(axis=0)
+    return axis / np.linalg.norm(axis)
+
+
+def _check_sides(side, m: int) -> np.ndarray:
+    side = np.asarray(side)
+    if side.shape != (m,) or not np.all((side == 0) | (side == 1)):
+        raise InputError(f"side must be {m} values of 0 or 1, got {side.tolist()}", "contacts")
+    if not (np.any(side == 0) and np.any(side == 1)):
+        raise InputError("side must name contacts on both pads (0 and 1)", "contacts")
+    return side.astype(np.int64)
+
+
+def pad_distribution(contacts: ContactSet, side) -> np.ndarray:
+    """Return the normal forces two rigid pads can produce, as a basis ``(m, 4)``.
+
+    Each pad is a rigid plate pressed by one jaw against the part, and the part is rigid;
+    the contacts give way elastically along their normals, all alike (equal stiffness per
+    contact). A rigid motion of the part -- a translation and a small rotation ``theta`` --
+    then changes the normal force of contact ``i`` on pad ``k`` by ``k_c (s_k a . d +
+    s_k (a x theta) . q_i)``, with ``a`` the pad axis (:func:`pad_axis`), ``s_0 = 1, s_1 =
+    -1`` and ``q_i`` the contact's position in the pad plane; the jaws' own positions add a
+    constant per pad. So the normal forces are::
+
+        f_n,i = sigma_k + s_k g . q_i          (contact i on pad k)
+
+    with ``sigma_0, sigma_1`` the pads' levels and one gradient ``g`` in the pad plane,
+    opposite on the two pads: a pad cannot press one end of its contact harder without the
+    other pad pressing the other end harder. A twist about the axis changes no normal
+    force. The caller keeps ``f_n >= 0`` (a contact cannot pull).
+
+    Parameters
+    ----------
+    contacts : ContactSet
+    side : (m,) int
+        The pad of each contact, 0 or 1.
+
+    Returns
+    -------
+    (m, 4) float
+        Columns: unit ``sigma_0``, unit ``sigma_1``, and the two gradient directions, scaled
+        so that the largest entry of each is 1 (a zero column where the contacts do not
+        spread along a direction: the gradient along it changes nothing).
+
+    Raises
+    ------
+    InputError
+        If ``side`` is not 0 or 1 per contact with both pads present.
+    """
+    m = contacts.count
+    side = _check_sides(side, m)
+    axis = pad_axis(contacts.normals, side)
+    points = contacts.points - contacts.points.mean(axis=0)
+    planar = points - np.outer(points @ axis, axis)
+    basis = np.zeros((m, 4))
+    basis[side == 0, 0] = 1.0
+    basis[side == 1, 1] = 1.0
+    sign = np.where(side == 0, 1.0, -1.0)
+    # Principal directions of the contacts in the pad plane: a degenerate spread (a line,
+    # opposite points) gives a zero column instead of an ill-scaled one.
+    _, _, directions = np.linalg.svd(planar, full_matrices=False)
+    extent = max(1.0, float(np.abs(points).max()))
+    for j in range(min(2, len(directions))):
+        column = planar @ directions[j]
+        reach = float(np.abs(column).max())
+        if reach <= _SPREAD_TOL * extent:
+            continue
+        basis[:, 2 + j] = sign * column / reach
     return basis

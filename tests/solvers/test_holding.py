@@ -5,9 +5,11 @@ import numpy as np
 import pytest
 
 from fingerplan.model import InputError
-from fingerplan.solvers.contacts import ContactSet, wrench_basis
+from fingerplan.solvers.contacts import ContactSet, pad_distribution, wrench_basis
 from fingerplan.solvers.holding import (
+    CONE_MODELS,
     DIRECTIONS,
+    NORMAL_MODELS,
     HoldingCheck,
     build_holding_problem,
     check_forces,
@@ -37,16 +39,47 @@ def _random_grasp(seed, m):
     return 30.0 * direction, -direction, rng.uniform(0.3, 0.8, m)
 
 
-def _direct_min_force(points, normals, mu, com, wrench, torsional_mu=None):
-    """min sum f_n s.t. G f = -w with exact cones: a plain cvxpy model, no parameters."""
+def _random_pads(seed, per_pad):
+    """Two opposite pads of random contacts (x = +-w), a random centre of mass."""
+    rng = np.random.default_rng(seed)
+    half = rng.uniform(5.0, 30.0)
+    spots = rng.uniform(-12.0, 12.0, size=(2 * per_pad, 2))
+    points = np.column_stack([np.repeat([half, -half], per_pad), spots])
+    normals = np.zeros_like(points)
+    normals[:, 0] = -np.sign(points[:, 0])
+    com = rng.normal(scale=[2.0, 10.0, 10.0])
+    return points, normals, rng.uniform(0.2, 0.6), com
+
+
+def _direct_min_force(points, normals, mu, com, wrench, torsional_mu=None, cone="separate",
+                      side=None):  # fmt: skip
+    """min sum f_n s.t. G f = -w with exact cones: a plain cvxpy model, no parameters.
+
+    With ``side``, the normal forces are those of two rigid pads along x, written out here:
+    ``f_n = sigma_k + s_k (g_y y + g_z z)`` with ``s_0 = 1, s_1 = -1``.
+    """
     contacts = ContactSet(points, normals, mu, com, torsional_mu)
     basis = wrench_basis(contacts, 1.0)
     f = cp.Variable((contacts.count, 4))
-    constraints = [
-        cp.sum([basis[i].T @ f[i] for i in range(contacts.count)]) == -wrench,
-        cp.norm(f[:, 1:3], axis=1) <= cp.multiply(contacts.mu, f[:, 0]),
-        cp.abs(f[:, 3]) <= cp.multiply(contacts.torsional_mu, f[:, 0]),
-    ]
+    constraints = [cp.sum([basis[i].T @ f[i] for i in range(contacts.count)]) == -wrench]
+    if cone == "separate":
+        constraints += [
+            cp.norm(f[:, 1:3], axis=1) <= cp.multiply(contacts.mu, f[:, 0]),
+            cp.abs(f[:, 3]) <= cp.multiply(contacts.torsional_mu, f[:, 0]),
+        ]
+    else:
+        soft = contacts.torsional_mu > 0
+        twist = np.where(soft, contacts.mu / np.where(soft, contacts.torsional_mu, 1.0), 0.0)
+        scaled = cp.hstack([f[:, 1:3], cp.reshape(cp.multiply(twist, f[:, 3]), (-1, 1), "C")])
+        constraints.append(cp.norm(scaled, axis=1) <= cp.multiply(contacts.mu, f[:, 0]))
+        if not soft.all():
+            constraints.append(f[~soft, 3] == 0)
+    if side is not None:
+        level, gradient = cp.Variable(2), cp.Variable(2)
+        sign = np.where(np.asarray(side) == 0, 1.0, -1.0)
+        pads = np.eye(2)[np.asarray(side)]
+        constraints.append(f[:, 0] == pads @ level + cp.multiply(sign, points[:, 1:] @ gradient))
+    constraints.append(f[:, 0] >= 0)
     problem = cp.Problem(cp.Minimize(cp.sum(f[:, 0])), constraints)
     problem.solve(solver=cp.CLARABEL)
     return problem.value if problem.status == cp.OPTIMAL else np.inf
@@ -57,8 +90,11 @@ def check8():
     return HoldingCheck(8)
 
 
-def test_program_is_dpp():
-    program = build_holding_problem(8)
+@pytest.mark.parametrize("normals", NORMAL_MODELS)
+@pytest.mark.parametrize("cone", CONE_MODELS)
+@pytest.mark.parametrize("torsion", [True, False])
+def test_program_is_dpp(normals, cone, torsion):
+    program = build_holding_problem(8, torsion, normals=normals, cone=cone)
     assert program.problem.is_dcp(dpp=True)
     assert program.problem.is_dpp()
 
@@ -129,18 +165,96 @@ def test_two_points_with_torsion_are_force_closure_and_hold(check8):
 
 
 @pytest.mark.parametrize("seed", range(4))
-def test_direction_forces_match_a_direct_conic_model(check8, seed):
+@pytest.mark.parametrize("cone", CONE_MODELS)
+def test_free_normal_forces_match_a_direct_conic_model(seed, cone):
     points, normals, mu = _random_grasp(seed, 4 + seed)
     com = np.array([1.0, -1.0, 2.0])
     torsion = np.full(len(points), 1.5) if seed % 2 else None
-    result = check8.check(points, normals, mu, com, 0.5, 1e4, torsional_mu=torsion)
+    check = HoldingCheck(8, normals="free", cone=cone)
+    result = check.check(points, normals, mu, com, 0.5, 1e4, torsional_mu=torsion)
     loads = load_wrenches(0.5, 2.0)
     for d in range(6):
-        direct = _direct_min_force(points, normals, mu, com, loads[:, d], torsion)
+        direct = _direct_min_force(points, normals, mu, com, loads[:, d], torsion, cone)
         if np.isfinite(direct):
             assert result.direction_forces[d] == pytest.approx(direct, rel=1e-5, abs=1e-6)
         else:
             assert not np.isfinite(result.direction_forces[d])
+
+
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("cone", CONE_MODELS)
+def test_rigid_pads_match_a_direct_conic_model(seed, cone):
+    points, normals, mu, com = _random_pads(seed, 2 + seed % 3)
+    torsion = np.full(len(points), 0.8) if seed % 2 else None
+    side = (points[:, 0] < 0).astype(int)
+    result = HoldingCheck(8, cone=cone).check(points, normals, mu, com, 0.5, 1e4, torsion)
+    loads = load_wrenches(0.5, 2.0)
+    for d in range(6):
+        direct = _direct_min_force(points, normals, mu, com, loads[:, d], torsion, cone, side)
+        assert result.direction_forces[d] == pytest.approx(direct, rel=1e-5, abs=1e-6)
+    wrench = loads[:, result.worst_direction]
+    residual, violation = check_forces(
+        points, normals, mu, com, result.contact_forces, wrench, torsion, cone=cone, side=side
+    )
+    assert residual < 1e-5 * result.required_force and violation < 1e-5 * result.required_force
+
+
+def test_rigid_pads_never_need_less_than_free_normal_forces():
+    for seed in range(6):
+        points, normals, mu, com = _random_pads(seed, 3)
+        rigid = HoldingCheck(8).check(points, normals, mu, com, 0.5, 1e4)
+        free = HoldingCheck(8, normals="free", cone="elliptic").check(
+            points, normals, mu, com, 0.5, 1e4
+        )
+        assert rigid.required_force >= free.required_force * (1 - 1e-6)
+
+
+def test_pad_distribution_is_affine_with_opposite_gradients():
+    points, normals, mu, com = _random_pads(3, 4)
+    side = (points[:, 0] < 0).astype(int)
+    basis = pad_distribution(ContactSet(points, normals, mu, com), side)
+    assert basis.shape == (8, 4)
+    np.testing.assert_array_equal(basis[:, 0], side == 0)
+    np.testing.assert_array_equal(basis[:, 1], side == 1)
+    # the gradient columns are linear in (y, z), with opposite signs on the two pads
+    sign = np.where(side == 0, 1.0, -1.0)[:, None]
+    design = np.column_stack([points[:, 1:] * sign, sign, np.ones(8)])
+    for column in basis[:, 2:].T:
+        fit, *_ = np.linalg.lstsq(np.column_stack([design, basis[:, :2]]), column, rcond=None)
+        np.testing.assert_allclose(np.column_stack([design, basis[:, :2]]) @ fit, column, atol=1e-9)
+    assert np.abs(basis[:, 2:]).max(axis=0) == pytest.approx([1.0, 1.0])
+    # contacts that do not spread: no gradient at all
+    two = pad_distribution(ContactSet(*_two_points(), 0.3, np.zeros(3)), [0, 1])
+    np.testing.assert_array_equal(two[:, 2:], 0.0)
+
+
+def test_check_forces_refuses_forces_one_rigid_pad_cannot_produce():
+    points = np.array([[10.0, 0, -5], [10.0, 0, 5], [-10.0, 0, -5], [-10.0, 0, 5]])
+    normals = -np.sign(points[:, :1]) * np.array([[1.0, 0, 0]])
+    side = [0, 0, 1, 1]
+    squeeze = np.zeros((4, 4))
+    squeeze[:, 0] = 1.0
+    fine = check_forces(points, normals, 0.3, np.zeros(3), squeeze, np.zeros(6), side=side)
+    assert fine[1] < 1e-12
+    # both pads pressing their top end harder: no rigid motion of the part does that
+    skewed = squeeze.copy()
+    skewed[[1, 3], 0] = 1.5
+    skewed[[0, 2], 0] = 0.5
+    residual, violation = check_forces(
+        points, normals, 0.3, np.zeros(3), skewed, np.zeros(6), side=side
+    )
+    assert residual < 1e-9 and violation > 0.4
+
+
+def test_rigid_pads_need_two_opposite_pads():
+    points, normals, mu = _random_grasp(0, 6)
+    with pytest.raises(InputError, match="two opposite pads"):
+        HoldingCheck(8).check(points, normals, mu, np.zeros(3), 0.5, 100.0)
+    box_points, box_normals = _box_grasp()
+    with pytest.raises(InputError, match="side"):
+        HoldingCheck(8).check(
+            box_points, box_normals, 0.3, np.zeros(3), 0.5, 100.0, side=np.zeros(8, int)
+        )
 
 
 def test_one_check_serves_differing_contact_counts(check8):
@@ -245,7 +359,11 @@ def test_shared_checks_are_cached_by_slot_count():
     rng = np.random.default_rng(3)
     points = rng.normal(size=(12, 3))
     points *= 25 / np.linalg.norm(points, axis=1, keepdims=True)
-    result = holding_check(12).check(points, -points / 25, 0.5, np.zeros(3), 0.2, 500.0)
+    assert holding_check(8, normals="free") is not holding_check(8)
+    assert holding_check(8).model == "rigid-pad/elliptic"
+    result = holding_check(12, normals="free").check(
+        points, -points / 25, 0.5, np.zeros(3), 0.2, 500.0
+    )
     assert result.holds
     assert len(DIRECTIONS) == result.direction_forces.size
 
@@ -278,8 +396,10 @@ def test_invalid_input_raises_input_error(check8, change):
 def test_program_without_torsion_gives_the_same_result(seed):
     points, normals, mu = _random_grasp(seed, 6)
     com = np.random.default_rng(seed).normal(scale=2.0, size=3)
-    full = HoldingCheck(8).check(points, normals, mu, com, 0.4, 300.0)
-    small = HoldingCheck(8, torsion=False).check(points, normals, mu, com, 0.4, 300.0)
+    full = HoldingCheck(8, normals="free").check(points, normals, mu, com, 0.4, 300.0)
+    small = HoldingCheck(8, torsion=False, normals="free").check(
+        points, normals, mu, com, 0.4, 300.0
+    )
     assert (small.holds, small.force_closure) == (full.holds, full.force_closure)
     np.testing.assert_allclose(small.direction_forces, full.direction_forces, rtol=1e-6)
     np.testing.assert_allclose(small.closure_margin, full.closure_margin, atol=1e-7)
@@ -299,7 +419,7 @@ def test_result_does_not_depend_on_the_checks_before():
     # Workers check grasps in different orders; each result must come out the same to the
     # last bit whatever the same check solved before it.
     grasps = [_random_grasp(seed, 8) for seed in range(4)]
-    forward, backward = HoldingCheck(8), HoldingCheck(8)
+    forward, backward = HoldingCheck(8, normals="free"), HoldingCheck(8, normals="free")
     ahead = [forward.check(p, n, mu, np.zeros(3), 0.5, 500.0) for p, n, mu in grasps]
     behind = [backward.check(p, n, mu, np.zeros(3), 0.5, 500.0) for p, n, mu in grasps[::-1]]
     for one, other in zip(ahead, behind[::-1], strict=True):
