@@ -20,6 +20,7 @@ from fingerplan import __version__
 from fingerplan.geometry.kinematics import Chains, finger_boxes
 from fingerplan.model import Configuration, Gripper, Kit, Settings
 from fingerplan.model.utility import CRITERIA
+from fingerplan.quality import holding_model
 
 __all__ = ["SCHEMA", "PartOutcome", "PlannedConfiguration", "Plan", "plan_json"]
 
@@ -194,6 +195,7 @@ class Plan:
                 "file": g.path,
                 "stroke": g.stroke,
                 "jaw_closed_x": g.jaw_closed_x,
+                "force_min": g.force_min,
                 "force_max": g.force_max,
                 "max_finger_length": g.max_finger_length,
                 "projection": {"a": g.projection_a, "b": g.projection_b},
@@ -201,6 +203,7 @@ class Plan:
                 "assumed": list(g.assumed),
             },
             "settings": self.settings.to_dict(),
+            "holding_model": holding_model(self.settings, g),
             "status": self.status,
             "interrupted": self.interrupted,
             "objective": self.objective,

@@ -2,16 +2,17 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from fingerplan.geometry.grasps import Contacts, Grasp
+from fingerplan.geometry.grasps import HERTZ_TORSION_FACTOR, Contacts, Grasp, soft_torsion
 from fingerplan.model import Gripper, Settings
 from fingerplan.solvers.epsilon import epsilon_bracket
-from fingerplan.solvers.holding import holding_check
+from fingerplan.solvers.holding import HOLDING_MODEL, holding_check
 
-__all__ = ["GraspQuality", "grasp_quality"]
+__all__ = ["GraspQuality", "grasp_quality", "holding_model", "torsional_coefficient"]
 
 
 @dataclass(frozen=True, eq=False, slots=True)
@@ -37,6 +38,8 @@ class GraspQuality:
     reason : str
         Why it does not hold; ``""`` when it does.
     seconds : float
+    force_floor : float
+        The least gripping force the gripper applies, N (its catalog minimum).
     """
 
     contacts: Contacts
@@ -49,6 +52,12 @@ class GraspQuality:
     status: str
     reason: str
     seconds: float
+    force_floor: float = 0.0
+
+    @property
+    def gripping_force(self) -> float:
+        """The force to grip with, N: ``required_force``, or the gripper's floor if higher."""
+        return max(self.required_force, self.force_floor)
 
     def to_dict(self) -> dict:
         """JSON-ready summary (without the contacts)."""
@@ -62,8 +71,62 @@ class GraspQuality:
             "holds": bool(self.holds),
             "force_closure": bool(self.force_closure),
             "required_force": None if not np.isfinite(force) else round(float(force), 6),
+            "gripping_force": None
+            if not np.isfinite(force)
+            else round(float(self.gripping_force), 6),
             "hold_status": self.status,
         }
+
+
+def torsional_coefficient(settings: Settings) -> float:
+    """Return the torsional friction of line and point contacts, mm.
+
+    ``settings.torsional_mu`` when given, else ``(3 pi / 16) mu a`` with ``a`` the
+    soft-contact radius (see :func:`~fingerplan.geometry.grasps.soft_torsion`).
+    """
+    if settings.torsional_mu is not None:
+        return float(settings.torsional_mu)
+    return soft_torsion(settings.mu, settings.soft_contact_radius)
+
+
+def holding_model(settings: Settings, gripper: Gripper) -> dict:
+    """Return the assumptions behind every ``required_force`` of a run, for plan.json.
+
+    Parameters
+    ----------
+    settings : Settings
+    gripper : Gripper
+
+    Returns
+    -------
+    dict
+        ``name`` (``"<normals>/<cone>"`` of :mod:`fingerplan.solvers.holding`), the friction
+        ``mu``, the torsion of line and point contacts (``torsional_mu`` in mm, and the
+        ``soft_contact_radius`` it comes from unless set directly), the load cases
+        (``safety`` times the weight along each axis) and the ``force_floor``: the least
+        gripping force the gripper applies (its catalog ``gripping_force`` minimum, which
+        the catalog may mark assumed), so a tiny part is gripped with that, not with its
+        hundredths of a newton.
+    """
+    torsion = torsional_coefficient(settings)
+    return {
+        "name": "/".join(HOLDING_MODEL),
+        "normal_forces": "rigid pads: affine over each pad's contacts, the two pads' "
+        "gradients opposite",
+        "friction": "one elliptic cone over sliding and torsion per contact",
+        "mu": float(settings.mu),
+        "torsional_mu": round(torsion, 9),
+        "torsional_mu_from": "setting"
+        if settings.torsional_mu is not None
+        else f"soft_contact_radius (3 pi / 16 = {HERTZ_TORSION_FACTOR:.6f} mu a)",
+        "soft_contact_radius": float(settings.soft_contact_radius),
+        "torsion_at": "line ends and point contacts; none at the corners of flat patches",
+        "load_cases": "safety x weight along +x, -x, +y, -y, +z, -z of the resting frame",
+        "safety": float(settings.safety),
+        "force_floor": float(gripper.force_min),
+        "force_floor_from": "gripper gripping_force[0]"
+        + (" (assumed)" if "gripping_force" in gripper.assumed else ""),
+    }
 
 
 def grasp_quality(
@@ -87,9 +150,9 @@ def grasp_quality(
     mass_kg : float
     gripper : Gripper
     settings : Settings
-        ``mu`` and ``safety`` are used.
+        ``mu``, ``safety``, ``soft_contact_radius`` and ``torsional_mu`` are used.
     """
-    contacts = grasp.contacts(settings.mu)
+    contacts = grasp.contacts(settings.mu, torsional_coefficient(settings))
     bracket = epsilon_bracket(
         contacts.points,
         contacts.normals,
@@ -106,6 +169,7 @@ def grasp_quality(
         mass_kg,
         gripper.force_max,
         contacts.torsional_mu,
+        side=contacts.side,
         safety=settings.safety,
     )
     return GraspQuality(
@@ -119,4 +183,5 @@ def grasp_quality(
         status=hold.status,
         reason=hold.reason,
         seconds=float(bracket.seconds + hold.seconds),
+        force_floor=float(gripper.force_min) if math.isfinite(gripper.force_min) else 0.0,
     )

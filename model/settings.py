@@ -43,6 +43,16 @@ class Settings:
     contact_tolerance : float
         Depth by which the pads may touch the part's surface without counting as a
         collision (tessellation noise), mm.
+    part_clearance : float
+        Gap every finger face other than the pads keeps to the part, at the grasp and
+        through the descent and the closing, mm: no grasp may rest on a fingertip's end
+        face or side.
+    soft_contact_radius : float
+        Radius of the patch an elastic pad flattens onto a line or point contact, mm; it
+        sets those contacts' torsional friction ``(3 pi / 16) mu a`` (a Hertzian disc).
+    torsional_mu : float or None
+        Torsional friction of line and point contacts, mm (largest moment about the
+        normal per newton of normal force); ``None``: from ``soft_contact_radius``.
     weights : Weights
         Utility weights.
     max_configs : int or None
@@ -69,6 +79,9 @@ class Settings:
     table_clearance: float = 1.0
     housing_clearance: float = 1.0
     contact_tolerance: float = 0.1
+    part_clearance: float = 0.5
+    soft_contact_radius: float = 1.0
+    torsional_mu: float | None = None
     weights: Weights = field(default_factory=lambda: Weights(dict(DEFAULT_WEIGHTS)))
     max_configs: int | None = None
     time_limit: float = 60.0
@@ -89,6 +102,8 @@ class Settings:
             "pre_grasp_margin",
             "table_clearance",
             "housing_clearance",
+            "part_clearance",
+            "soft_contact_radius",
             "time_limit",
         ):
             value = getattr(self, name)
@@ -102,6 +117,17 @@ class Settings:
                 raise InputError(f"{name} must be a finite positive number, got {value!r}", name)
         if self.contact_tolerance < 0 or not math.isfinite(self.contact_tolerance):
             raise InputError("contact_tolerance must be >= 0", "contact_tolerance")
+        if self.torsional_mu is not None and (
+            isinstance(self.torsional_mu, bool)
+            or not isinstance(self.torsional_mu, (int, float))
+            or not math.isfinite(self.torsional_mu)
+            or self.torsional_mu < 0
+        ):
+            raise InputError(
+                "torsional_mu must be a finite number >= 0 (mm), or None to derive it from "
+                f"soft_contact_radius, got {self.torsional_mu!r}",
+                "torsional_mu",
+            )
         for name, low in (
             ("top_grasps", 1),
             ("workers", 1),

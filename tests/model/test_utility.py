@@ -72,3 +72,18 @@ def test_settings_validate_and_serialise():
         Settings(mu=float("nan"))
     with pytest.raises(InputError, match="top_grasps"):
         Settings(top_grasps=0)
+
+
+@pytest.mark.parametrize("name", ["soft_contact_radius", "torsional_mu", "part_clearance"])
+@pytest.mark.parametrize("value", [-0.1, float("nan"), float("inf"), "1", True])
+def test_contact_settings_refuse_negative_or_non_finite_values(name, value):
+    with pytest.raises(InputError, match=name) as error:
+        Settings(**{name: value})
+    assert error.value.where == name
+
+
+def test_contact_settings_defaults_and_serialisation():
+    s = Settings()
+    assert (s.soft_contact_radius, s.torsional_mu, s.part_clearance) == (1.0, None, 0.5)
+    out = s.replace(torsional_mu=0.05, soft_contact_radius=0.0).to_dict()
+    assert out["torsional_mu"] == 0.05 and out["soft_contact_radius"] == 0.0
