@@ -11,7 +11,12 @@ What is checked:
   ``part_to_gripper`` carries into the gripper frame, facing each other along x; the grasp
   normals point along the jaw axis; nothing passes the table; and, when the part file can
   be read, the part rests on the table, stays clear of the housing and no module box enters
-  it at the grasp or along the motion (sampled with trimesh, independently of FCL).
+  it at the grasp or along the motion (sampled with trimesh, independently of FCL): faces
+  flush with the pad plane may touch it within the contact tolerance, every other face
+  keeps the part clearance;
+* the holding model (when the plan states one): the friction and torsion it names are the
+  settings' and the contacts', its force floor the gripper's minimum, and every gripped
+  part's gripping force is its required force or that floor, within the gripper's maximum.
 """
 
 from __future__ import annotations
@@ -25,6 +30,9 @@ import numpy as np
 from fingerplan.model import CatalogError, Configuration, FingerplanError, load_gripper, load_kit
 
 __all__ = ["check_plan"]
+
+HERTZ_TORSION_FACTOR = 3 * np.pi / 16
+"""Torsional friction of a Hertzian pressure disc of radius a: (3 pi / 16) mu a."""
 
 TOL = 1e-4
 """Tolerance on positions, mm (plan.json rounds to 1e-6)."""
@@ -79,6 +87,9 @@ def check_plan(plan, meshes=None, sample: int = 6) -> list:
     except FingerplanError as error:
         return [str(error)]
     settings = data["settings"]
+    model = data.get("holding_model")
+    if model is not None:
+        problems += _check_holding_model(model, settings, gripper)
     configs = {c["id"]: c for c in data["configurations"]}
     broken = _check_configurations(kit, configs)
     problems += broken
@@ -102,6 +113,8 @@ def check_plan(plan, meshes=None, sample: int = 6) -> list:
             if any(b.startswith(f"configuration {cid}:") for b in broken):
                 continue
             problems += _check_part(part, configs[cid], kit, gripper, settings, meshes, sample)
+            if model is not None:
+                problems += _check_forces(part, model, gripper)
         elif status in ("ungrippable", "failed"):
             if not part.get("reason"):
                 problems.append(f"{where}: {status} without a reason")
@@ -117,6 +130,54 @@ def check_plan(plan, meshes=None, sample: int = 6) -> list:
         problems.append(f"objective says {objective.get('gripped')} gripped, parts say {gripped}")
     if objective.get("configurations") != len(configs):
         problems.append("objective's number of configurations does not match")
+    return problems
+
+
+def _check_holding_model(model: dict, settings: dict, gripper) -> list:
+    problems = []
+    mu = float(settings.get("mu", 0.3))
+    if abs(float(model.get("mu", -1)) - mu) > 1e-9:
+        problems.append(f"holding model: mu {model.get('mu')} is not the settings' {mu}")
+    torsion = settings.get("torsional_mu")
+    if torsion is None:
+        torsion = HERTZ_TORSION_FACTOR * mu * float(settings.get("soft_contact_radius", 1.0))
+    if abs(float(model.get("torsional_mu", -1)) - float(torsion)) > 1e-8:
+        problems.append(
+            f"holding model: torsional_mu {model.get('torsional_mu')} does not follow from "
+            f"the settings ({torsion:.9g} mm)"
+        )
+    if abs(float(model.get("force_floor", -1)) - gripper.force_min) > 1e-9:
+        problems.append(
+            f"holding model: force floor {model.get('force_floor')} N is not the gripper's "
+            f"minimum gripping force {gripper.force_min:g} N"
+        )
+    return problems
+
+
+def _check_forces(part: dict, model: dict, gripper) -> list:
+    """Check a gripped part's forces against the holding model and the gripper."""
+    where = f"part {part['name']}"
+    grasp = part["grasp"]
+    problems = []
+    torsion = float(model["torsional_mu"])
+    for contact in grasp.get("contacts", []):
+        stated = contact.get("torsional_mu")
+        if stated is not None and abs(float(stated) - torsion) > 1e-8:
+            problems.append(f"{where}: a contact's torsional_mu is not the holding model's")
+            break
+    required, gripping = grasp.get("required_force"), grasp.get("gripping_force")
+    if required is None:
+        return problems + [f"{where}: gripped without a required force"]
+    if required > gripper.force_max + 1e-6:
+        problems.append(
+            f"{where}: needs {required} N, more than the gripper's {gripper.force_max:g} N"
+        )
+    floor = float(model["force_floor"])
+    if gripping is None or abs(float(gripping) - max(float(required), floor)) > 1e-6:
+        problems.append(
+            f"{where}: gripping force {gripping} is not the larger of the required force "
+            f"{required} N and the floor {floor:g} N"
+        )
     return problems
 
 
@@ -242,7 +303,12 @@ def _check_mesh(where, mesh, transform, right, part, config, settings, sample) -
         problems.append(f"{where}: the part reaches into the gripper housing")
     placed = trimesh.Trimesh(vertices, mesh.faces, process=False)
     tolerance = float(settings.get("contact_tolerance", 0.1)) + 1e-6
+    # Faces flush with the pad plane may touch the part (within the tolerance); every other
+    # face keeps the part clearance (plans from before it: touching within the tolerance).
+    clearance = float(settings.get("part_clearance", 0.0))
+    grow = clearance - 1e-6 if clearance > 0 else -tolerance
     jaw, pre = float(part["jaw_x"]), float(part["pre_grasp_jaw_x"])
+    pad_x = {side: float(p["center"][0]) for side, p in ((p["finger"], p) for p in part["pads"])}
     top = vertices[:, 2].min()
     # The boxes at the grasp, swept in closing, and swept in the descent from above.
     at_grasp = right.copy()
@@ -251,12 +317,20 @@ def _check_mesh(where, mesh, transform, right, part, config, settings, sample) -
     descent = right.copy()
     descent[:, :2] += pre - jaw
     descent[:, 4] = np.minimum(descent[:, 4], top - 1.0)
-    for phase, boxes in (("at the grasp", at_grasp), ("closing", closing), ("descent", descent)):
+    phases = (
+        ("at the grasp", at_grasp, 0.0),
+        ("closing", closing, 0.0),
+        ("descent", descent, pre - jaw),
+    )
+    for phase, boxes, shift in phases:
         both = np.concatenate([boxes, mirror_x(boxes)])
-        # Touching within the contact tolerance is allowed, as in the planner.
         inner = both.copy()
-        inner[:, ::2] += tolerance
-        inner[:, 1::2] -= tolerance
+        inner[:, ::2] -= grow
+        inner[:, 1::2] += grow
+        right_flush = np.abs(both[:, 0] - (pad_x["right"] + shift)) <= 1e-4
+        left_flush = np.abs(both[:, 1] - (pad_x["left"] - shift)) <= 1e-4
+        inner[right_flush, 0] = both[right_flush, 0] + tolerance
+        inner[left_flush, 1] = both[left_flush, 1] - tolerance
         for k, box in enumerate(inner):
             lo, hi = box[::2], box[1::2]
             inside = np.all((vertices > lo) & (vertices < hi), axis=1)

@@ -250,6 +250,7 @@ def grasp_stage(
         min_width=max(0.0, widths[0]),
         max_width=widths[1],
         min_pad_bottom=settings.table_clearance,
+        clearance=settings.part_clearance,
     )
     seconds["grasps"] = time.perf_counter() - t2
     t3 = time.perf_counter()
@@ -380,6 +381,7 @@ def _place(chains, frame, gripper, settings, collide=False) -> Placement:
         table_clearance=settings.table_clearance,
         housing_clearance=settings.housing_clearance,
         contact_tolerance=settings.contact_tolerance,
+        part_clearance=settings.part_clearance,
         safety=settings.safety,
         collide=collide,
     )

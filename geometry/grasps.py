@@ -381,6 +381,7 @@ def find_grasps(
     horizontal_tol_deg: float = HORIZONTAL_TOL_DEG,
     min_pad_bottom: float | None = None,
     pad_depth: float = PAD_DEPTH,
+    clearance: float = 0.0,
     surfaces: Surfaces | None = None,
 ) -> GraspSearch:
     """Find the grasp candidates of a part resting in a pose.
@@ -404,6 +405,9 @@ def find_grasps(
     pad_depth : float
         Room the fingertip needs behind its pad, mm: material outside a contact plane
         within this distance, over the pad, blocks the pad there.
+    clearance : float
+        Gap the fingertip's sides and end keep to that material, mm: it blocks the pad
+        within this distance of the pad square too (0: touching allowed).
     surfaces : Surfaces, optional
         The part's :func:`surface_regions`, to reuse them across poses.
 
@@ -423,6 +427,7 @@ def find_grasps(
         raise ValueError(f"pad_size must be positive, got {pad_size!r}")
     ctx = _Context(part, pose, pad, (min_width, max_width), min_contact_area, min_pad_bottom)
     ctx.depth = float(pad_depth)
+    ctx.clearance = max(0.0, float(clearance))
     dropped = Counter({reason: 0 for reason in DROP_REASONS})
     grasps = []
     _flat_grasps(ctx, surfaces, parallel_tol_deg, horizontal_tol_deg, grasps, dropped)
@@ -442,6 +447,7 @@ def find_grasps(
         "horizontal_tol_deg": float(horizontal_tol_deg),
         "min_pad_bottom": None if min_pad_bottom is None else float(min_pad_bottom),
         "pad_depth": float(pad_depth),
+        "clearance": max(0.0, float(clearance)),
     }
     return GraspSearch(
         grasps=tuple(grasps),
@@ -471,6 +477,7 @@ class _Context:
         self.min_width, self.max_width = widths
         self.min_area = min_area
         self.depth = PAD_DEPTH
+        self.clearance = 0.0
         self._polygons = {}
         self._extents = {}
         self.z_hi = self.triangles[..., 2].max(axis=1)
@@ -478,6 +485,11 @@ class _Context:
         self.min_center_z = None if min_pad_bottom is None else min_pad_bottom + pad[1] / 2
         self.rotation = pose.rotation
         self.translation = pose.part_to_rest[:3, 3]
+
+    @property
+    def grow(self) -> float:
+        """How much the pad square grows for the obstruction test: the clearance, or -tol."""
+        return self.clearance if self.clearance > 0 else -self.tol
 
     def width_reason(self, width: float) -> str | None:
         if width < self.min_width - self.tol:
@@ -768,12 +780,14 @@ def _flat_pair(ctx, surfaces, normals, r0, r1, axis):
         return "no_overlap"
     if overlap.area < ctx.min_area:
         return "too_small_contact"
-    half = ctx.pad / 2
+    half = ctx.pad / 2 + ctx.clearance
     u0, z0, u1, z1 = overlap.bounds
     window = box(u0 - half[0], z0 - half[1], u1 + half[0], z1 + half[1])
     blocked = ctx.obstruction(axis, t0.max(), t1.min(), window)
     target = _nearest_point(overlap, ctx.uz(ctx.com, axis))
-    center = _best_center(overlap, blocked, ctx.pad, target, ctx.min_center_z, ctx.tol)
+    center = _best_center(
+        overlap, blocked, ctx.pad, target, ctx.min_center_z, ctx.tol, ctx.clearance
+    )
     if center is None:
         return "pad_obstructed"
     planes = np.array(
@@ -847,18 +861,21 @@ def _nearest_point(geometry, point) -> np.ndarray:
     return np.array([nearest.x, nearest.y])
 
 
-def _best_center(overlap, blocked, pad, target, min_center_z, tol):
+def _best_center(overlap, blocked, pad, target, min_center_z, tol, clearance=0.0):
     """Pad centre (2,) covering the most of ``overlap`` without touching ``blocked``.
 
-    Returns None when every position is blocked.
+    With ``clearance``, the pad also keeps that far from ``blocked``. Returns None when
+    every position is blocked.
     """
     slack = TIE_FRACTION * pad.prod()
     # first the ideal: the target itself, when the pad there is covered or covers it all
     square = box(*(target - pad / 2 + tol), *(target + pad / 2 - tol))
     # heights compare within ``tol``: the raster's cell centres carry the rounding of the
     # part's coordinates, and a lost cell row costs a millimetre of contact
+    grow = clearance if clearance > 0 else -tol
+    clear = box(*(target - pad / 2 - grow), *(target + pad / 2 + grow))
     target_ok = (min_center_z is None or target[1] >= min_center_z - tol) and (
-        blocked is None or not blocked.hits(square.bounds)[0]
+        blocked is None or not blocked.hits(clear.bounds)[0]
     )
     target_area = overlap.intersection(square).area if target_ok else 0.0
     if target_ok and target_area >= min(overlap.area, float(pad.prod())) - slack:
@@ -884,7 +901,8 @@ def _best_center(overlap, blocked, pad, target, min_center_z, tol):
     cu_grid, cz_grid = np.meshgrid(centers_u, centers_z, indexing="ij")
     ok = covered > 0
     if blocked is not None:
-        hit = blocked.raster(origin, cell, grid_u.shape, 0.75 * cell).astype(np.int64)
+        hit = blocked.raster(origin, cell, grid_u.shape, 0.75 * cell + clearance)
+        hit = hit.astype(np.int64)
         ok &= _window_sums(hit, window) == 0
     if min_center_z is not None:
         ok &= cz_grid >= min_center_z - tol
@@ -989,7 +1007,7 @@ def _line_grasp(ctx, surface, center, d, a, side0, side1, min_length):
     good = length >= min_length
     if blocked is not None and good.any():
         axis_uz = ctx.uz(center + np.outer(samples, d), a)
-        squares = np.hstack([axis_uz - ctx.pad / 2 + ctx.tol, axis_uz + ctx.pad / 2 - ctx.tol])
+        squares = np.hstack([axis_uz - ctx.pad / 2 - ctx.grow, axis_uz + ctx.pad / 2 + ctx.grow])
         good &= ~blocked.hits(squares)
     if not good.any():
         return "pad_obstructed" if (length >= min_length).any() else "too_small_contact"
@@ -1020,7 +1038,7 @@ def _line_grasp(ctx, surface, center, d, a, side0, side1, min_length):
 def _line_window(ctx, center, d, a):
     extent = float(np.abs(ctx.vertices - center).max())
     ends = ctx.uz(center + np.outer([-extent, extent], d), a)
-    lo, hi = ends.min(axis=0) - ctx.pad, ends.max(axis=0) + ctx.pad
+    lo, hi = ends.min(axis=0) - ctx.pad - ctx.clearance, ends.max(axis=0) + ctx.pad + ctx.clearance
     return box(*lo, *hi)
 
 
@@ -1039,8 +1057,9 @@ def _point_grasp(ctx, surface, center, a):
     square = box(*(pad_uz - ctx.pad / 2 + ctx.tol), *(pad_uz + ctx.pad / 2 - ctx.tol))
     if not square.covers(Point(*uz)):
         return "pad_obstructed"
-    blocked = ctx.obstruction(a, planes[0, 3], -planes[1, 3], square)
-    if blocked is not None and blocked.hits(square.bounds)[0]:
+    clear = box(*(pad_uz - ctx.pad / 2 - ctx.grow), *(pad_uz + ctx.pad / 2 + ctx.grow))
+    blocked = ctx.obstruction(a, planes[0, 3], -planes[1, 3], clear)
+    if blocked is not None and blocked.hits(clear.bounds)[0]:
         return "pad_obstructed"
     touch = np.stack([center + r * a, center - r * a])
     points = np.vstack([_lift(pad_uz[None], planes[side], a) for side in range(2)])

@@ -27,6 +27,7 @@ from .kinematics import Chains, boxes_overlap, finger_boxes, mirror_x
 
 __all__ = [
     "PLACEMENT_RULES",
+    "clearance_boxes",
     "PLACEMENT_TEXT",
     "GraspFrame",
     "Placement",
@@ -197,6 +198,37 @@ class Placement:
         return {r: int(tally[i + 1]) for i, r in enumerate(PLACEMENT_RULES)}
 
 
+def clearance_boxes(boxes, pad_x: float, tolerance: float, clearance: float) -> np.ndarray:
+    """Return right-finger boxes as the part must stay out of them.
+
+    The pad touches the part, and so may module faces flush with it: a face at the pad
+    plane that faces the part (``xmin == pad_x``) is set back by ``tolerance``, so a contact
+    within it never depends on rounding (or on where the part lay in its file). Every other
+    face keeps ``clearance`` to the part: the box grows by it (by ``-tolerance`` when
+    ``clearance`` is 0), so no grasp rests on a fingertip's end face or side.
+
+    Parameters
+    ----------
+    boxes : (k, 6) float
+        ``(xmin, xmax, ymin, ymax, zmin, zmax)`` of the right finger's modules, mm.
+    pad_x : float
+        x of the right pad's plane, mm.
+    tolerance, clearance : float
+        mm.
+
+    Returns
+    -------
+    (k, 6) float
+    """
+    grow = clearance if clearance > 0 else -tolerance
+    out = np.array(boxes, dtype=float)
+    flush = np.abs(out[:, 0] - pad_x) <= 1e-6
+    out[:, ::2] -= grow
+    out[:, 1::2] += grow
+    out[flush, 0] = np.asarray(boxes, dtype=float)[flush, 0] + tolerance
+    return out
+
+
 def _set(reason, mask, code):
     reason[(reason == 0) & mask] = code
 
@@ -210,6 +242,7 @@ def place_part(
     table_clearance: float = 1.0,
     housing_clearance: float = 1.0,
     contact_tolerance: float = 0.1,
+    part_clearance: float = 0.0,
     safety: float = 2.0,
     slide_ok=None,
     collide: bool = True,
@@ -229,8 +262,12 @@ def place_part(
     housing_clearance : float
         Smallest gap between the part's top and the housing (z = 0), mm.
     contact_tolerance : float
-        Every swept box is set back by this much on each face, so touching the part (the
-        pads at the grasp, module faces flush with them) is not a collision, mm.
+        Faces flush with the pad plane (the pad's own and coplanar module faces) are set
+        back by this much, so their touching the part is not a collision, mm.
+    part_clearance : float
+        Every other face of every module keeps this gap to the part at the grasp and along
+        the motion: the swept boxes grow by it, mm. 0: those faces are set back by
+        ``contact_tolerance`` too (touching allowed).
     safety : float
         Factor on the weight for the moment check.
     slide_ok : callable, optional
@@ -293,17 +330,12 @@ def place_part(
             # Descent: every module at the pre-grasp opening, swept from above the part.
             down = pre[i, live].copy()
             down[:, 4] = np.minimum(down[:, 4], top_z[i] - 1.0)
-            for phase, boxes in (("descent", down), ("closing", None)):
+            for phase, boxes, jaw in (("descent", down, pre_jaw_x[i]), ("closing", None, jaw_x[i])):
                 if boxes is None:
                     # Closing: every module swept in x from the pre-grasp opening to the grasp.
                     boxes = right[i, live].copy()
                     boxes[:, 1] = pre[i, live, 1]
-                # Touching is not a collision: the pads touch the part, and so may module
-                # faces flush with them. Every box is set back by the tolerance, so a contact
-                # within it never depends on rounding (or on where the part lay in its file).
-                boxes = boxes.copy()
-                boxes[:, ::2] += contact_tolerance
-                boxes[:, 1::2] -= contact_tolerance
+                boxes = clearance_boxes(boxes, jaw + pad[i, 0], contact_tolerance, part_clearance)
                 both = np.concatenate([boxes, mirror_x(boxes)])
                 hit = frame.collider.collide_boxes(both, shift[i])
                 if hit.any():

@@ -2,6 +2,7 @@ import copy
 import json
 
 import numpy as np
+import pytest
 
 from fingerplan.check import check_plan
 from fingerplan.family import plan_family
@@ -56,6 +57,18 @@ def test_checker_finds_what_is_wrong(small_plan):
     def mirror_wrong(d):
         d["configurations"][0]["left"] = list(reversed(d["configurations"][0]["left"]))
 
+    def floor_not_the_grippers(d):
+        d["holding_model"]["force_floor"] = 1.0
+
+    def grip_below_the_floor(d):
+        d["parts"][0]["grasp"]["gripping_force"] = d["parts"][0]["grasp"]["required_force"]
+
+    def torsion_not_the_settings(d):
+        d["holding_model"]["torsional_mu"] *= 2
+
+    def needs_more_than_the_gripper(d):
+        d["parts"][0]["grasp"]["required_force"] = 1e4
+
     for edit, words in (
         (move_box, "boxes differ"),
         (jaw_out_of_stroke, "outside the stroke"),
@@ -63,6 +76,10 @@ def test_checker_finds_what_is_wrong(small_plan):
         (drop_a_part, "without a reason"),
         (break_kit_counts, "more B_3"),
         (mirror_wrong, "mirrored"),
+        (floor_not_the_grippers, "force floor"),
+        (grip_below_the_floor, "gripping force"),
+        (torsion_not_the_settings, "torsional_mu"),
+        (needs_more_than_the_gripper, "more than the gripper"),
     ):
         problems = _mutated(data, edit)
         assert any(words in p for p in problems), (edit.__name__, problems)
@@ -76,6 +93,38 @@ def test_checker_sees_a_collision_from_the_mesh(small_plan):
     part["part_to_gripper"][0][3] += 6.0
     problems = check_plan(data)
     assert any("meets the part" in p or "grasp points" in p for p in problems)
+
+
+def test_checker_holds_every_face_but_the_pads_to_the_part_clearance(small_plan):
+    import trimesh
+
+    data = small_plan.to_dict()
+    assert data["settings"]["part_clearance"] == 0.5
+    part = data["parts"][0]
+    # a speck of the part 0.2 mm below the right fingertip's end face, off the part itself
+    tip = np.asarray(part["boxes"]["right"][-1]["box"])
+    speck = trimesh.creation.box([2.0, 2.0, 0.5])
+    speck.apply_translation([tip[:2].mean(), tip[2:4].mean(), tip[5] + 0.45])
+    speck.apply_transform(np.linalg.inv(np.asarray(part["part_to_gripper"])))
+    own = trimesh.load(part["file"], force="mesh")
+    meshes = {p["name"]: trimesh.load(p["file"], force="mesh") for p in data["parts"]}
+    meshes[part["name"]] = trimesh.util.concatenate([own, speck])
+    problems = check_plan(data, meshes=meshes)
+    assert any(part["name"] in p and "meets the part" in p for p in problems), problems
+    # a plan from before the clearance: touching within the contact tolerance only
+    del data["settings"]["part_clearance"]
+    assert check_plan(data, meshes=meshes) == []
+
+
+def test_plan_states_its_holding_model(small_plan):
+    data = small_plan.to_dict()
+    model = data["holding_model"]
+    assert model["name"] == "rigid-pad/elliptic"
+    assert model["force_floor"] == data["gripper"]["force_min"] == 50.0
+    assert model["torsional_mu"] == pytest.approx(3 * np.pi / 16 * 0.3 * 1.0)
+    for part in data["parts"]:
+        grasp = part["grasp"]
+        assert grasp["gripping_force"] == max(grasp["required_force"], 50.0)
 
 
 def test_plan_json_is_valid_json_and_stable(small_plan):
