@@ -488,8 +488,13 @@ class _Context:
 
     @property
     def grow(self) -> float:
-        """How much the pad square grows for the obstruction test: the clearance, or -tol."""
-        return self.clearance if self.clearance > 0 else -self.tol
+        """How much the pad square grows for the obstruction test, mm.
+
+        The clearance and the length tolerance on top (so that the collision checks,
+        which keep exactly the clearance, never decide on rounding), or ``-tol`` without
+        a clearance (touching allowed).
+        """
+        return self.clearance + self.tol if self.clearance > 0 else -self.tol
 
     def width_reason(self, width: float) -> str | None:
         if width < self.min_width - self.tol:
@@ -872,7 +877,7 @@ def _best_center(overlap, blocked, pad, target, min_center_z, tol, clearance=0.0
     square = box(*(target - pad / 2 + tol), *(target + pad / 2 - tol))
     # heights compare within ``tol``: the raster's cell centres carry the rounding of the
     # part's coordinates, and a lost cell row costs a millimetre of contact
-    grow = clearance if clearance > 0 else -tol
+    grow = clearance + tol if clearance > 0 else -tol
     clear = box(*(target - pad / 2 - grow), *(target + pad / 2 + grow))
     target_ok = (min_center_z is None or target[1] >= min_center_z - tol) and (
         blocked is None or not blocked.hits(clear.bounds)[0]
@@ -901,7 +906,8 @@ def _best_center(overlap, blocked, pad, target, min_center_z, tol, clearance=0.0
     cu_grid, cz_grid = np.meshgrid(centers_u, centers_z, indexing="ij")
     ok = covered > 0
     if blocked is not None:
-        hit = blocked.raster(origin, cell, grid_u.shape, 0.75 * cell + clearance)
+        margin = 0.75 * cell + (clearance + tol if clearance > 0 else 0.0)
+        hit = blocked.raster(origin, cell, grid_u.shape, margin)
         hit = hit.astype(np.int64)
         ok &= _window_sums(hit, window) == 0
     if min_center_z is not None:
