@@ -14,31 +14,84 @@ What is checked:
   it at the grasp or along the motion (sampled with trimesh, independently of FCL): faces
   flush with the pad plane may touch it within the contact tolerance, every other face
   keeps the part clearance;
-* the holding model (when the plan states one): the friction and torsion it names are the
-  settings' and the contacts', its force floor the gripper's minimum, and every gripped
-  part's gripping force is its required force or that floor, within the gripper's maximum.
+* every status and reason code is one of the table in :mod:`fingerplan.codes`;
+* the holding model (``holding_model``, when the plan states one): the friction and
+  torsion it names are the settings' and the contacts', its force floor the gripper's
+  minimum, and every gripped part's gripping force is its required force or that floor,
+  within the gripper's maximum.
+
+Optional results (a simulation verdict per part, inserts per configuration, stock and cost
+per plan) are checked by the functions registered for their plan.json key in
+:data:`PART_CHECKS`, :data:`CONFIGURATION_CHECKS` and :data:`PLAN_CHECKS`; each runs only
+where its key is present, so plans written before the result existed still check.
 """
 
 from __future__ import annotations
 
 import json
 from collections import Counter
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from fingerplan.codes import PartStatus, PlanStatus, check_reasons, known
 from fingerplan.model import CatalogError, Configuration, FingerplanError, load_gripper, load_kit
+from fingerplan.model.constants import TOLERANCES
 
-__all__ = ["check_plan"]
+__all__ = ["check_plan", "CheckContext", "PART_CHECKS", "CONFIGURATION_CHECKS", "PLAN_CHECKS"]
+
+TOL = TOLERANCES.check_position
+"""Tolerance on positions, mm (plan.json rounds to 1e-6)."""
+
+ANGLE_TOL_DEG = TOLERANCES.check_angle_deg
+"""Tolerance on the grasp normals' alignment with the jaw axis (the grasp search uses 2)."""
 
 HERTZ_TORSION_FACTOR = 3 * np.pi / 16
 """Torsional friction of a Hertzian pressure disc of radius a: (3 pi / 16) mu a."""
 
-TOL = 1e-4
-"""Tolerance on positions, mm (plan.json rounds to 1e-6)."""
 
-ANGLE_TOL_DEG = 2.5
-"""Tolerance on the grasp normals' alignment with the jaw axis (the grasp search uses 2)."""
+@dataclass(frozen=True, eq=False, slots=True)
+class CheckContext:
+    """What a registered check may use besides its own JSON entry.
+
+    Attributes
+    ----------
+    plan : dict
+        The whole plan.json.
+    kit, gripper
+        Loaded from the plan's files or names.
+    meshes : dict or None
+        Part meshes given to :func:`check_plan`.
+    """
+
+    plan: dict
+    kit: Any
+    gripper: Any
+    meshes: dict | None
+
+
+Check = Callable[[dict, CheckContext], list]
+"""``check(entry, context) -> problems``; the entry holds the registered key."""
+
+PART_CHECKS: dict[str, Check] = {}
+"""plan.json key of an optional per-part result -> its check (run when the key is there)."""
+
+CONFIGURATION_CHECKS: dict[str, Check] = {}
+"""plan.json key of an optional per-configuration result -> its check."""
+
+PLAN_CHECKS: dict[str, Check] = {}
+"""plan.json key of an optional per-plan result -> its check (given the whole plan)."""
+
+
+def _registered(registry: dict, entry: dict, context: CheckContext, where: str) -> list:
+    problems = []
+    for key, check in registry.items():
+        if key in entry:
+            problems += [f"{where}: {p}" for p in check(entry, context)]
+    return problems
 
 
 def _load(plan):
@@ -87,14 +140,16 @@ def check_plan(plan, meshes=None, sample: int = 6) -> list:
     except FingerplanError as error:
         return [str(error)]
     settings = data["settings"]
-    model = data.get("holding_model")
-    if model is not None:
-        problems += _check_holding_model(model, settings, gripper)
+    context = CheckContext(data, kit, gripper, meshes)
+    if not known(PlanStatus, data.get("status")):
+        problems.append(f"unknown plan status {data.get('status')!r}")
     configs = {c["id"]: c for c in data["configurations"]}
     broken = _check_configurations(kit, configs)
     problems += broken
+    for c in data["configurations"]:
+        problems += _registered(CONFIGURATION_CHECKS, c, context, f"configuration {c['id']}")
     names = [p["name"] for p in data["parts"]]
-    served = Counter()
+    served: Counter = Counter()
     for c in configs.values():
         for name in c["parts"]:
             served[name] += 1
@@ -102,7 +157,9 @@ def check_plan(plan, meshes=None, sample: int = 6) -> list:
     for part in data["parts"]:
         where = f"part {part['name']}"
         status = part.get("status")
-        if status == "gripped":
+        problems += check_reasons(part.get("reasons", {}), where)
+        problems += _registered(PART_CHECKS, part, context, where)
+        if status == PartStatus.GRIPPED:
             gripped += 1
             cid = part.get("configuration")
             if cid not in configs:
@@ -113,9 +170,7 @@ def check_plan(plan, meshes=None, sample: int = 6) -> list:
             if any(b.startswith(f"configuration {cid}:") for b in broken):
                 continue
             problems += _check_part(part, configs[cid], kit, gripper, settings, meshes, sample)
-            if model is not None:
-                problems += _check_forces(part, model, gripper)
-        elif status in ("ungrippable", "failed"):
+        elif status in (PartStatus.UNGRIPPABLE, PartStatus.FAILED):
             if not part.get("reason"):
                 problems.append(f"{where}: {status} without a reason")
             if served[part["name"]]:
@@ -125,59 +180,12 @@ def check_plan(plan, meshes=None, sample: int = 6) -> list:
     unknown = set(served) - set(names)
     if unknown:
         problems.append(f"configurations list unknown parts {sorted(unknown)}")
+    problems += _registered(PLAN_CHECKS, data, context, "plan")
     objective = data["objective"]
     if objective.get("gripped") != gripped:
         problems.append(f"objective says {objective.get('gripped')} gripped, parts say {gripped}")
     if objective.get("configurations") != len(configs):
         problems.append("objective's number of configurations does not match")
-    return problems
-
-
-def _check_holding_model(model: dict, settings: dict, gripper) -> list:
-    problems = []
-    mu = float(settings.get("mu", 0.3))
-    if abs(float(model.get("mu", -1)) - mu) > 1e-9:
-        problems.append(f"holding model: mu {model.get('mu')} is not the settings' {mu}")
-    torsion = settings.get("torsional_mu")
-    if torsion is None:
-        torsion = HERTZ_TORSION_FACTOR * mu * float(settings.get("soft_contact_radius", 1.0))
-    if abs(float(model.get("torsional_mu", -1)) - float(torsion)) > 1e-8:
-        problems.append(
-            f"holding model: torsional_mu {model.get('torsional_mu')} does not follow from "
-            f"the settings ({torsion:.9g} mm)"
-        )
-    if abs(float(model.get("force_floor", -1)) - gripper.force_min) > 1e-9:
-        problems.append(
-            f"holding model: force floor {model.get('force_floor')} N is not the gripper's "
-            f"minimum gripping force {gripper.force_min:g} N"
-        )
-    return problems
-
-
-def _check_forces(part: dict, model: dict, gripper) -> list:
-    """Check a gripped part's forces against the holding model and the gripper."""
-    where = f"part {part['name']}"
-    grasp = part["grasp"]
-    problems = []
-    torsion = float(model["torsional_mu"])
-    for contact in grasp.get("contacts", []):
-        stated = contact.get("torsional_mu")
-        if stated is not None and abs(float(stated) - torsion) > 1e-8:
-            problems.append(f"{where}: a contact's torsional_mu is not the holding model's")
-            break
-    required, gripping = grasp.get("required_force"), grasp.get("gripping_force")
-    if required is None:
-        return problems + [f"{where}: gripped without a required force"]
-    if required > gripper.force_max + 1e-6:
-        problems.append(
-            f"{where}: needs {required} N, more than the gripper's {gripper.force_max:g} N"
-        )
-    floor = float(model["force_floor"])
-    if gripping is None or abs(float(gripping) - max(float(required), floor)) > 1e-6:
-        problems.append(
-            f"{where}: gripping force {gripping} is not the larger of the required force "
-            f"{required} N and the floor {floor:g} N"
-        )
     return problems
 
 
@@ -204,8 +212,8 @@ def _rigid(matrix) -> bool:
     r = m[:3, :3]
     return (
         m.shape == (4, 4)
-        and np.allclose(r @ r.T, np.eye(3), atol=1e-6)
-        and np.isclose(np.linalg.det(r), 1.0, atol=1e-6)
+        and np.allclose(r @ r.T, np.eye(3), atol=TOLERANCES.check_rigid)
+        and np.isclose(np.linalg.det(r), 1.0, atol=TOLERANCES.check_rigid)
         and np.allclose(m[3], [0, 0, 0, 1])
     )
 
@@ -243,8 +251,9 @@ def _check_part(part, config, kit, gripper, settings, meshes, sample) -> list:
     rot, move = transform[:3, :3], transform[:3, 3]
     grasp = part["grasp"]
     points = np.asarray(grasp["points"], float) @ rot.T + move
-    if not np.allclose(points[0], expect["right"], atol=1e-3) or not np.allclose(
-        points[1], expect["left"], atol=1e-3
+    near = TOLERANCES.check_contact
+    if not np.allclose(points[0], expect["right"], atol=near) or not np.allclose(
+        points[1], expect["left"], atol=near
     ):
         problems.append(f"{where}: the pads are not on the grasp points")
     normals = np.asarray(grasp["normals"], float) @ rot.T
@@ -297,18 +306,19 @@ def _check_mesh(where, mesh, transform, right, part, config, settings, sample) -
     problems = []
     vertices = trimesh.transform_points(mesh.vertices, transform)
     table = float(part["table_z"])
-    if abs(vertices[:, 2].max() - table) > 1e-3:
+    if abs(vertices[:, 2].max() - table) > TOLERANCES.check_contact:
         problems.append(f"{where}: the part does not rest on the table plane")
     if vertices[:, 2].min() < 0.0:
         problems.append(f"{where}: the part reaches into the gripper housing")
     placed = trimesh.Trimesh(vertices, mesh.faces, process=False)
-    tolerance = float(settings.get("contact_tolerance", 0.1)) + 1e-6
+    extra = TOLERANCES.check_contact_extra
+    tolerance = float(settings.get("contact_tolerance", 0.1)) + extra
     # Faces flush with the pad plane may touch the part (within the tolerance); every other
     # face keeps the part clearance (plans from before it: touching within the tolerance).
     clearance = float(settings.get("part_clearance", 0.0))
-    grow = clearance - 1e-6 if clearance > 0 else -tolerance
+    grow = clearance - extra if clearance > 0 else -tolerance
     jaw, pre = float(part["jaw_x"]), float(part["pre_grasp_jaw_x"])
-    pad_x = {side: float(p["center"][0]) for side, p in ((p["finger"], p) for p in part["pads"])}
+    pad_x = {p["finger"]: float(p["center"][0]) for p in part["pads"]}
     top = vertices[:, 2].min()
     # The boxes at the grasp, swept in closing, and swept in the descent from above.
     at_grasp = right.copy()
@@ -327,8 +337,8 @@ def _check_mesh(where, mesh, transform, right, part, config, settings, sample) -
         inner = both.copy()
         inner[:, ::2] -= grow
         inner[:, 1::2] += grow
-        right_flush = np.abs(both[:, 0] - (pad_x["right"] + shift)) <= 1e-4
-        left_flush = np.abs(both[:, 1] - (pad_x["left"] - shift)) <= 1e-4
+        right_flush = np.abs(both[:, 0] - (pad_x["right"] + shift)) <= TOL
+        left_flush = np.abs(both[:, 1] - (pad_x["left"] - shift)) <= TOL
         inner[right_flush, 0] = both[right_flush, 0] + tolerance
         inner[left_flush, 1] = both[left_flush, 1] - tolerance
         for k, box in enumerate(inner):
@@ -341,3 +351,59 @@ def _check_mesh(where, mesh, transform, right, part, config, settings, sample) -
                 problems.append(f"{where}: {side} module {module} meets the part {phase}")
                 break
     return problems
+
+
+def _check_holding_model(data: dict, context: CheckContext) -> list:
+    """Check the plan's holding model against its settings, gripper and gripped parts."""
+    model, settings, gripper = data["holding_model"], data["settings"], context.gripper
+    problems = []
+    mu = float(settings.get("mu", 0.3))
+    if abs(float(model.get("mu", -1)) - mu) > TOLERANCES.check_rigid:
+        problems.append(f"holding model: mu {model.get('mu')} is not the settings' {mu}")
+    torsion = settings.get("torsional_mu")
+    if torsion is None:
+        torsion = HERTZ_TORSION_FACTOR * mu * float(settings.get("soft_contact_radius", 1.0))
+    torsion = float(torsion)
+    if abs(float(model.get("torsional_mu", -1)) - torsion) > TOLERANCES.check_rigid:
+        problems.append(
+            f"holding model: torsional_mu {model.get('torsional_mu')} does not follow from "
+            f"the settings ({torsion:.9g} mm)"
+        )
+    floor = float(model.get("force_floor", -1))
+    if abs(floor - gripper.force_min) > TOLERANCES.check_rigid:
+        problems.append(
+            f"holding model: force floor {model.get('force_floor')} N is not the gripper's "
+            f"minimum gripping force {gripper.force_min:g} N"
+        )
+    for part in data["parts"]:
+        if part.get("status") == PartStatus.GRIPPED and "grasp" in part:
+            problems += _check_forces(part, torsion, max(floor, 0.0), gripper)
+    return problems
+
+
+def _check_forces(part: dict, torsion: float, floor: float, gripper) -> list:
+    """Check a gripped part's torsion and forces against the holding model and gripper."""
+    where = f"part {part['name']}"
+    grasp = part["grasp"]
+    problems = []
+    for contact in grasp.get("contacts", []):
+        stated = contact.get("torsional_mu")
+        if stated is not None and abs(float(stated) - torsion) > TOLERANCES.check_rigid:
+            problems.append(f"{where}: a contact's torsional_mu is not the holding model's")
+            break
+    required, gripping = grasp.get("required_force"), grasp.get("gripping_force")
+    if required is None:
+        return problems + [f"{where}: gripped without a required force"]
+    if required > gripper.force_max + TOLERANCES.check_rigid:
+        problems.append(
+            f"{where}: needs {required} N, more than the gripper's {gripper.force_max:g} N"
+        )
+    if gripping is None or abs(float(gripping) - max(float(required), floor)) > TOL:
+        problems.append(
+            f"{where}: gripping force {gripping} is not the larger of the required force "
+            f"{required} N and the floor {floor:g} N"
+        )
+    return problems
+
+
+PLAN_CHECKS["holding_model"] = _check_holding_model

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fingerplan.model import InputError
+from fingerplan.model.constants import TOLERANCES
 
 __all__ = [
     "ContactSet",
@@ -35,8 +36,8 @@ __all__ = [
     "wrench_basis",
 ]
 
-_UNIT_TOL = 1e-6
-_SPREAD_TOL = 1e-6  # contacts spread less than this (relative) along a direction: none
+_UNIT_TOL = TOLERANCES.unit_normal
+_SPREAD_TOL = TOLERANCES.pad_spread
 
 
 def _read_only(array: np.ndarray) -> np.ndarray:

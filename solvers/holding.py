@@ -94,6 +94,7 @@ import cvxpy as cp
 import numpy as np
 
 from fingerplan.model import InputError
+from fingerplan.model.constants import GRAVITY, TOLERANCES
 
 from .contacts import ContactSet, pad_distribution, pad_sides, wrench_basis
 
@@ -125,14 +126,15 @@ CONE_MODELS = ("elliptic", "separate")
 HOLDING_MODEL = ("rigid-pad", "elliptic")
 """The default model: normal forces of rigid pads, one elliptic friction budget."""
 
-CLOSURE_TOL = 1e-6
+CLOSURE_TOL = TOLERANCES.closure
 """Least internal-force margin (N per N of total normal force) that counts as closure."""
 
 PAD_COLUMNS = 4
 """Normal-force unknowns of two rigid pads: a level per pad and an in-plane gradient."""
 
 _BLOCKS = 7  # six load cases and the force-closure test
-_RESIST_TOL = 1e-9  # t* below this (wrench per N of normal force): the load is not resisted
+# t* below this (wrench per N of normal force): the load is not resisted
+_RESIST_TOL = TOLERANCES.resist
 _MARGIN_CAP = 10.0  # bounds s when no contact limits it
 # Bounds the pad gradient (per unit of the scaled basis, against a total normal force of 1)
 # where the contacts do not spread and the gradient changes nothing; never active otherwise.
@@ -367,7 +369,7 @@ def _friction_components(torsion: bool) -> int:
 
 
 def load_wrenches(
-    mass_kg: float, safety: float, acceleration=None, gravity: float = 9.81
+    mass_kg: float, safety: float, acceleration=None, gravity: float = GRAVITY
 ) -> np.ndarray:
     """Return the six load wrenches ``(6, 6)`` (one per column), forces in N, no moment.
 
@@ -515,7 +517,7 @@ class HoldingCheck:
         side=None,
         safety: float = 2.0,
         acceleration=None,
-        gravity: float = 9.81,
+        gravity: float = GRAVITY,
     ) -> HoldResult:
         """Decide whether a grasp holds the part against its load cases.
 
@@ -616,7 +618,7 @@ class HoldingCheck:
         ]
         grasp_map = np.concatenate(columns, axis=1)
         singular = np.linalg.svd(grasp_map, compute_uv=False)
-        return int(np.sum(singular > 1e-9 * singular[0]))
+        return int(np.sum(singular > TOLERANCES.rank * singular[0]))
 
     def _set_parameters(self, contacts, basis, distribution, loads, magnitude) -> None:
         program, m, slots = self.program, contacts.count, self.max_contacts
