@@ -75,11 +75,13 @@ holds when it is force closure and ``required_force <= max_force_N``. A gripper 
 harder than required still holds: a force-closure grasp absorbs the excess as internal
 force.
 
-Validated against closed forms (``tests/solvers/test_holding_cases.py``: a cylinder held on
-two lines with its centre of mass off them, a flanged part, a sphere at two points, a flat
-grasp far from the centre of mass) and, with these contacts, against MuJoCo (elliptic
-cones, ``condim = 4``), whose box-on-mesh contacts are the same polygon corners and line
-ends with equal stiffness.
+Checked against closed forms (``tests/solvers/test_holding_cases.py``: a line with the
+centre of mass off its middle or beyond its end, a flanged part, two points resisting a
+moment by torsion alone, a flat grasp far from the centre of mass). MuJoCo's box-on-mesh
+contacts are the same polygon corners and line ends, but its soft contacts share the normal
+force between redundant contacts as its solver's regularisation decides, not as the
+contacts' elasticity does: for a line with the centre of mass beyond its end it holds 10
+to 30 % below this model, the further the stiffer its contacts (``solref``).
 """
 
 from __future__ import annotations
