@@ -53,6 +53,10 @@ class Tolerances:
         Smallest wrench per N of normal force that counts as resisting a load direction.
     rank : float
         Relative size of a singular value that counts towards a matrix's rank.
+    pad_spread : float
+        Contacts of a pad spread less than this along a direction of the pad plane,
+        relative to the contacts' extent (at least 1 mm), do not spread along it: no
+        pressure gradient there (a line, opposite points).
     zero_wrench : float
         An epsilon upper bound below this is zero.
     hull_visible : float
@@ -88,6 +92,7 @@ class Tolerances:
     closure: float = 1e-6
     resist: float = 1e-9
     rank: float = 1e-9
+    pad_spread: float = 1e-6
     zero_wrench: float = 1e-12
     hull_visible: float = 1e-10
     hull_beneath: float = 1e-9
