@@ -2,7 +2,7 @@
 
 from .catalog import list_catalog, load_gripper, load_kit
 from .errors import CatalogError, FingerplanError, InputError, SolverError
-from .records import Configuration, Fingertip, Gripper, Kit, Module
+from .records import Configuration, Fingertip, Gripper, InsertSpec, Kit, Module
 from .sequences import EMPTY, SequenceSet, count_sequences, enumerate_sequences
 from .settings import Settings
 from .utility import Weights
@@ -15,6 +15,7 @@ __all__ = [
     "Fingertip",
     "Gripper",
     "InputError",
+    "InsertSpec",
     "Kit",
     "Module",
     "SequenceSet",

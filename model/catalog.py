@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import CatalogError
-from .records import Fingertip, Gripper, Kit, Module
+from .records import Fingertip, Gripper, InsertSpec, Kit, Module
 from .rotations import rotation_from_steps
 
 if sys.version_info >= (3, 11):
@@ -232,6 +232,7 @@ def load_kit(name_or_path) -> Kit:
         pad_normal=normal,
         pad_size=tip_t.vector("pad_size", 2, positive=True),
         source=tip_t.string("source", default=""),
+        insert=_insert(tip_t.table("insert"), str(path)) if tip_t.has("insert") else None,
     )
     modules_t = root.table("modules")
     modules, counts = [], []
@@ -279,6 +280,47 @@ def load_kit(name_or_path) -> Kit:
         )
     except CatalogError as error:
         raise CatalogError(error.message, f"{path} ({error.where})") from None
+
+
+def _insert(table: _Table, path: str) -> InsertSpec:
+    """Read a fingertip's ``[tip.insert]`` table."""
+    size = table.vector("size", 3, positive=True)
+    holes = table.data.get("keepouts", [])
+    if not isinstance(holes, list):
+        table._fail("keepouts", "a list of tables {center = [a, b], diameter, depth}", holes)
+    rows = []
+    for i, hole in enumerate(holes):
+        if not isinstance(hole, dict):
+            table._fail(f"keepouts[{i}]", "a table {center = [a, b], diameter, depth}", hole)
+        entry = _Table(hole, path, f"{table.prefix}keepouts[{i}].")
+        unknown = sorted(set(hole) - {"center", "diameter", "depth"})
+        if unknown:
+            entry._fail(unknown[0], "only center, diameter and depth")
+        center = entry.vector("center", 2)
+        rows.append(
+            [*center, entry.number("diameter", positive=True), entry.number("depth", positive=True)]
+        )
+    assumed = table.data.get("assumed", [])
+    if not isinstance(assumed, list) or not all(isinstance(a, str) for a in assumed):
+        table._fail("assumed", "a list of key names", assumed)
+    known = {"size", "keepouts", "min_wall", "clearance", "density", "assumed", "source"}
+    unknown = sorted(set(table.data) - known)
+    if unknown:
+        table._fail(unknown[0], f"one of {', '.join(sorted(known))}")
+    if set(assumed) - known:
+        table._fail("assumed", f"names of this table's keys, {', '.join(sorted(known))}", assumed)
+    try:
+        return InsertSpec(
+            size=size,
+            keepouts=np.array(rows, dtype=float).reshape(-1, 4),
+            min_wall=table.number("min_wall", nonnegative=True),
+            clearance=table.number("clearance", nonnegative=True),
+            density=table.number("density", positive=True),
+            assumed=tuple(assumed),
+            source=table.string("source", default=""),
+        )
+    except CatalogError as error:
+        raise CatalogError(f"key '{table.prefix[:-1]}': {error.message}", path) from None
 
 
 def load_gripper(name_or_path) -> Gripper:

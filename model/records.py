@@ -14,7 +14,7 @@ import numpy as np
 from .errors import CatalogError
 from .rotations import rotation_index
 
-__all__ = ["Module", "Fingertip", "Kit", "Gripper", "Configuration"]
+__all__ = ["Module", "InsertSpec", "Fingertip", "Kit", "Gripper", "Configuration"]
 
 
 def _frozen(values, shape, name, where, dtype=float) -> np.ndarray:
@@ -83,6 +83,90 @@ class Module:
 
 
 @dataclass(frozen=True, eq=False, slots=True)
+class InsertSpec:
+    """The exchangeable insert a fingertip carries on its pad face, as a blank to be shaped.
+
+    The blank is a block mounted on the pad face: ``size[0]`` and ``size[1]`` along the two
+    pad axes (:attr:`Fingertip.pad_axes`, in x, y, z order, centred on the pad centre) and
+    ``size[2]`` out of the pad face along its normal, towards the part. Its fastening holes
+    are keep-out volumes: cylinders along the normal, drilled from the mounting face.
+
+    Parameters
+    ----------
+    size : (3,) float
+        Extent along the first and second pad axis and the thickness, mm.
+    keepouts : (k, 4) float
+        One row per fastening hole: ``(a, b, diameter, depth)``, its axis at ``(a, b)`` on
+        the pad face relative to the pad centre along the two pad axes, its depth from the
+        mounting face, mm.
+    min_wall : float
+        Least material between the shaped surface and the mounting face or a hole, mm.
+    clearance : float
+        Printing clearance: the part's imprint is grown by this much, mm.
+    density : float
+        Of the printed material, g/cm^3.
+    assumed : tuple of str
+        Keys whose values are assumed rather than taken from a source.
+    source : str
+    """
+
+    size: np.ndarray
+    keepouts: np.ndarray
+    min_wall: float
+    clearance: float
+    density: float
+    assumed: tuple = ()
+    source: str = ""
+
+    def __post_init__(self):
+        where = "insert"
+        size = _frozen(self.size, (3,), "size", where)
+        if np.any(size <= 0):
+            raise CatalogError(f"size must be positive, got {size.tolist()}", where)
+        object.__setattr__(self, "size", size)
+        holes = np.array(self.keepouts, dtype=float).reshape(-1, 4)
+        holes = _frozen(holes, (len(holes), 4), "keepouts", where)
+        for i, (a, b, diameter, depth) in enumerate(holes):
+            if diameter <= 0 or not 0 < depth <= size[2]:
+                raise CatalogError(
+                    f"keepout {i} must have a positive diameter and a depth in (0, "
+                    f"{size[2]:g}], got diameter {diameter:g}, depth {depth:g}",
+                    where,
+                )
+            if abs(a) + diameter / 2 > size[0] / 2 or abs(b) + diameter / 2 > size[1] / 2:
+                raise CatalogError(
+                    f"keepout {i} must lie inside the block's face, got its axis at "
+                    f"({a:g}, {b:g}) with diameter {diameter:g}",
+                    where,
+                )
+        object.__setattr__(self, "keepouts", holes)
+        for key in ("min_wall", "clearance", "density"):
+            value = getattr(self, key)
+            if isinstance(value, bool) or not np.isfinite(value) or value < 0:
+                raise CatalogError(f"{key} must be a finite number >= 0, got {value!r}", where)
+            object.__setattr__(self, key, float(value))
+        if self.density <= 0:
+            raise CatalogError(f"density must be positive, got {self.density!r}", where)
+        if not self.min_wall + self.clearance < size[2]:
+            raise CatalogError(
+                f"min_wall + clearance must be less than the thickness {size[2]:g}, got "
+                f"{self.min_wall:g} + {self.clearance:g}",
+                where,
+            )
+        object.__setattr__(self, "assumed", tuple(self.assumed))
+
+    @property
+    def thickness(self) -> float:
+        """Extent out of the pad face, mm."""
+        return float(self.size[2])
+
+    @property
+    def volume(self) -> float:
+        """Volume of the unshaped block, mm^3."""
+        return float(np.prod(self.size))
+
+
+@dataclass(frozen=True, eq=False, slots=True)
 class Fingertip:
     """The last module of a finger, carrying the active pad.
 
@@ -98,6 +182,8 @@ class Fingertip:
     pad_size : (2,) float
         Pad extent along the two A axes orthogonal to the normal, in x, y, z order, mm.
     source : str
+    insert : InsertSpec or None
+        The exchangeable insert the pad face can carry, if the kit declares one.
     """
 
     name: str
@@ -106,6 +192,7 @@ class Fingertip:
     pad_normal: np.ndarray
     pad_size: np.ndarray
     source: str = ""
+    insert: InsertSpec | None = None
 
     def __post_init__(self):
         where = f"fingertip {self.name}"
@@ -124,6 +211,8 @@ class Fingertip:
         b = self.box
         if not (b[0] < b[1] and b[2] < b[3] and b[4] < b[5]):
             raise CatalogError(f"box must have min < max on every axis, got {b.tolist()}", where)
+        if self.insert is not None and not isinstance(self.insert, InsertSpec):
+            raise CatalogError("insert must be an InsertSpec", where)
 
     @property
     def pad_axes(self) -> np.ndarray:
