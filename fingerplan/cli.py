@@ -543,6 +543,31 @@ def cmd_check(args) -> int:
     return EXIT_PARTIAL if problems else EXIT_OK
 
 
+# -- inserts --------------------------------------------------------------------------------
+
+
+def cmd_inserts(args) -> int:
+    """Design the fingertip inserts of an existing plan; write their STLs and the plan."""
+    from fingerplan.inserts import design_inserts, write_inserts
+
+    design = design_inserts(args.plan)
+    written = write_inserts(design, args.plan, args.out)
+    pads = {n: e for n, e in design.parts.items() if e["status"] != "insert"}
+    if args.json:
+        _print_json(written["design"].to_dict())
+    else:
+        for cid, group in design.groups.items():
+            note = "" if group["proven"] else " (fewest found, not proven)"
+            print(f"{cid}: {group['pairs']} insert pair(s){note}")
+        for insert in written["design"].inserts:
+            areas = ", ".join(f"{s['part']} {s['contact_area']:.0f} mm^2" for s in insert.served)
+            print(f"  {insert.file}: {insert.volume:.0f} mm^3, {insert.mass * 1000:.1f} g; {areas}")
+        for name, entry in pads.items():
+            print(f"  {name}: keeps its pads: {entry['reason']}")
+        print(f"wrote {len(written['stls'])} STL files and {written['plan']}")
+    return EXIT_PARTIAL if pads else EXIT_OK
+
+
 # -- demo -----------------------------------------------------------------------------------
 
 
@@ -661,6 +686,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("plan", help="a plan.json file")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=cmd_check)
+
+    p = sub.add_parser("inserts", help="shape the fingertip inserts of a plan.json to its parts")
+    p.add_argument("plan", help="a plan.json file")
+    p.add_argument("--out", required=True, metavar="DIR", help="where the STLs and plan go")
+    p.add_argument("--json", action="store_true", help="print the inserts as JSON")
+    p.set_defaults(func=cmd_inserts)
 
     p = sub.add_parser("demo", help="plan the paper's workpiece spectrum and write a report")
     p.add_argument("--out", default="fingerplan-demo", metavar="DIR", help="output directory")

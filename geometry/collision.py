@@ -15,7 +15,7 @@ from fingerplan.model import SolverError
 
 from .kinematics import boxes_overlap
 
-__all__ = ["MeshCollider"]
+__all__ = ["MeshCollider", "meshes_collide"]
 
 
 class MeshCollider:
@@ -77,3 +77,40 @@ class MeshCollider:
             self.queries += 1
             hit[i] = fcl.collide(box, self._object, self._request, fcl.CollisionResult()) > 0
         return hit
+
+
+def meshes_collide(vertices_a, faces_a, vertices_b, faces_b, shifts) -> np.ndarray:
+    """Test whether mesh b, translated by each shift, meets mesh a (FCL, triangle vs triangle).
+
+    Parameters
+    ----------
+    vertices_a, vertices_b : (v, 3) float
+        mm, in one frame.
+    faces_a, faces_b : (f, 3) int
+    shifts : (n, 3) float
+        Translations of mesh b, mm.
+
+    Returns
+    -------
+    (n,) bool
+        Surfaces meet (a mesh wholly inside the other is not reported).
+    """
+
+    def model(vertices, faces):
+        bvh = fcl.BVHModel()
+        bvh.beginModel(len(vertices), len(faces))
+        bvh.addSubModel(
+            np.ascontiguousarray(vertices, dtype=np.float64),
+            np.ascontiguousarray(faces, dtype=np.int32),
+        )
+        bvh.endModel()
+        return bvh
+
+    first = fcl.CollisionObject(model(vertices_a, faces_a), fcl.Transform())
+    second = model(vertices_b, faces_b)
+    request = fcl.CollisionRequest()
+    hits = []
+    for shift in np.asarray(shifts, dtype=float).reshape(-1, 3):
+        moved = fcl.CollisionObject(second, fcl.Transform(shift))
+        hits.append(fcl.collide(first, moved, request, fcl.CollisionResult()) > 0)
+    return np.array(hits, dtype=bool)

@@ -1,0 +1,1047 @@
+"""Fingertip inserts for a plan: shape them to the parts, rate the grasps, check and write them.
+
+For every configuration of a plan, each finger gets an insert shaped to the parts the
+configuration grips (:mod:`fingerplan.geometry.inserts` says how). One insert pair serves
+all of them when every part keeps enough contact with it; otherwise the parts are split
+into the fewest pairs that do, found by an exact search over the partitions (each insert
+change is a setup step). A part keeps **enough contact** when, on each finger, the material
+that its own insert would press on is kept over at least :data:`KEEP_FRACTION` of its contact
+area (and :data:`MIN_CONTACT_AREA`), and the grasp on what is kept still holds. The final
+pairs are then cut and every part's contact and quality are measured on them again.
+
+A part that cannot get an insert (the blank too small for its imprint, a keep-out that
+swallows the contact, a failed boolean, a grasp that does not hold) is reported with the
+reason and keeps its pads; nothing else is lost.
+
+The quality of a grasp with inserts is the pads' quality measure on the insert's contact
+patch: up to :data:`CONTACTS_PER_FINGER` spread points of each patch, Coulomb friction
+``settings.mu``, no torsion (a subset of the patch: a lower bound), the certified epsilon
+bracket and the conic holding check. The holding check counts the gripping force as the
+sum of the contact normal forces, as it does for pads; on an insert's inclined faces the
+jaw force is the sum of the forces' components along the jaw axis instead.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+from fingerplan.geometry import inserts as ig
+from fingerplan.geometry.grasps import MIN_CONTACT_AREA, Contacts
+from fingerplan.model import (
+    Configuration,
+    FingerplanError,
+    InputError,
+    Settings,
+    load_gripper,
+    load_kit,
+)
+from fingerplan.quality import GraspQuality
+from fingerplan.solvers.epsilon import epsilon_bracket
+from fingerplan.solvers.holding import holding_check
+
+__all__ = [
+    "CONTACTS_PER_FINGER",
+    "KEEP_FRACTION",
+    "MAX_SEARCH_NODES",
+    "PartInsert",
+    "Insert",
+    "InsertDesign",
+    "insert_quality",
+    "design_part_insert",
+    "design_inserts",
+    "write_inserts",
+    "check_inserts",
+]
+
+log = logging.getLogger(__name__)
+
+CONTACTS_PER_FINGER = 6
+"""Contacts taken from each finger's patch for the quality measures."""
+
+KEEP_FRACTION = 0.5
+"""A part keeps enough contact on a shared insert with this share of its own contact area."""
+
+MAX_SEARCH_NODES = 20_000
+"""Partitions tried when splitting a configuration's parts into the fewest insert pairs."""
+
+FINGERS = ("right", "left")
+
+
+def insert_quality(
+    contacts: Contacts,
+    center_of_mass,
+    torque_scale: float,
+    mass_kg: float,
+    force_max: float,
+    settings: Settings,
+) -> GraspQuality:
+    """Bracket the epsilon of an insert grasp and check that the gripper holds the part.
+
+    Parameters
+    ----------
+    contacts : Contacts
+        In the resting frame.
+    center_of_mass : (3,) float
+        In the resting frame, mm.
+    torque_scale : float
+        mm.
+    mass_kg : float
+    force_max : float
+        The gripper's largest gripping force, N.
+    settings : Settings
+        ``safety`` is used.
+
+    Returns
+    -------
+    GraspQuality
+    """
+    bracket = epsilon_bracket(
+        contacts.points,
+        contacts.normals,
+        contacts.mu,
+        center_of_mass,
+        torque_scale,
+        contacts.torsional_mu,
+    )
+    hold = holding_check(len(contacts), contacts.soft).check(
+        contacts.points,
+        contacts.normals,
+        contacts.mu,
+        center_of_mass,
+        mass_kg,
+        force_max,
+        contacts.torsional_mu,
+        safety=settings.safety,
+    )
+    return GraspQuality(
+        contacts=contacts,
+        epsilon_lower=float(bracket.lower),
+        epsilon_upper=float(bracket.upper),
+        epsilon_converged=bool(bracket.converged),
+        holds=bool(hold.holds),
+        force_closure=bool(hold.force_closure),
+        required_force=float(hold.required_force),
+        status=hold.status,
+        reason=hold.reason,
+        seconds=float(bracket.seconds + hold.seconds),
+    )
+
+
+# -- one part -------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class PartInsert:
+    """One part gripped with inserts at one grasp of one configuration.
+
+    Attributes
+    ----------
+    name : str
+    ok : bool
+        Whether inserts can grip it (``reason`` says why not).
+    reason : str
+    grasp : InsertGrasp or None
+        Where the jaws stand.
+    imprints : DesignedImprints or None
+    inserts : tuple of two ShapedInsert, or ()
+        The part's own insert pair (right, left), in each finger's insert frame I.
+    patches : tuple of two ContactPatch, or ()
+        Its contact on each of them.
+    quality : GraspQuality or None
+    rest_to_gripper : (4, 4) float
+    mass, torque_scale : float
+    center_of_mass : (3,) float
+        Resting frame, mm.
+    seconds : float
+    """
+
+    name: str
+    ok: bool
+    reason: str = ""
+    grasp: ig.InsertGrasp | None = None
+    imprints: ig.DesignedImprints | None = None
+    inserts: tuple = ()
+    patches: tuple = ()
+    quality: GraspQuality | None = None
+    rest_to_gripper: np.ndarray = field(default_factory=lambda: np.eye(4))
+    mass: float = 0.0
+    torque_scale: float = 1.0
+    center_of_mass: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    seconds: float = 0.0
+
+    @property
+    def contact_area(self) -> np.ndarray:
+        """Contact area on the right and left insert, mm^2, (2,)."""
+        return np.array([p.area for p in self.patches]) if self.patches else np.zeros(2)
+
+
+def _contacts(patches, grasp, rest_to_gripper, mu, count) -> Contacts | None:
+    points, normals, sides = [], [], []
+    gripper_to_rest = np.linalg.inv(rest_to_gripper)
+    for k, patch in enumerate(patches):
+        if not len(patch.points):
+            return None
+        pick = ig.select_contacts(patch.points, patch.normals, count, 5.0)
+        insert_to_rest = gripper_to_rest @ grasp.insert_to_gripper[k]
+        points.append(trimesh.transform_points(patch.points[pick], insert_to_rest))
+        normals.append(-patch.normals[pick] @ insert_to_rest[:3, :3].T)
+        sides.append(np.full(len(pick), k))
+    points, normals, sides = np.vstack(points), np.vstack(normals), np.concatenate(sides)
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    n = len(points)
+    return Contacts(points, normals, np.full(n, float(mu)), np.zeros(n), sides)
+
+
+def _rate(patches, grasp, part: PartInsert, gripper, settings) -> GraspQuality | str:
+    for k, patch in enumerate(patches):
+        if patch.area < MIN_CONTACT_AREA:
+            return (
+                f"the {FINGERS[k]} insert touches the part over {patch.area:.1f} mm^2, "
+                f"less than {MIN_CONTACT_AREA:g}"
+            )
+    contacts = _contacts(patches, grasp, part.rest_to_gripper, settings.mu, CONTACTS_PER_FINGER)
+    quality = insert_quality(
+        contacts, part.center_of_mass, part.torque_scale, part.mass, gripper.force_max, settings
+    )
+    if not quality.holds:
+        return f"the insert grasp does not hold: {quality.reason or 'no force closure'}"
+    return quality
+
+
+def design_part_insert(
+    name: str,
+    mesh: trimesh.Trimesh,
+    part_to_gripper,
+    pose,
+    jaw_x: float,
+    pre_grasp_jaw_x: float,
+    grasp_width: float,
+    frames: ig.InsertFrames,
+    kit,
+    gripper,
+    settings: Settings,
+    *,
+    mass: float,
+    center_of_mass,
+    torque_scale: float,
+) -> PartInsert:
+    """Shape a part's own insert pair at one grasp and rate the grasp with it.
+
+    This is the building block for a planner that uses inserts where pads fail: for one
+    part at one candidate grasp and configuration it returns the inserts and their grasp
+    quality, or the reason there are none.
+
+    Parameters
+    ----------
+    name : str
+    mesh : trimesh.Trimesh
+        The part in its file's coordinates, mm (closed, outward).
+    part_to_gripper, pose : (4, 4) float
+        File -> G at the grasp, and file -> resting frame.
+    jaw_x, pre_grasp_jaw_x, grasp_width : float
+        The pad grasp's right jaw, pre-grasp opening and width, mm.
+    frames : InsertFrames
+        Of the configuration (:func:`configuration_frames`).
+    kit : Kit
+        Its fingertip declares the insert blank.
+    gripper : Gripper
+    settings : Settings
+        ``contact_tolerance``, ``mu`` and ``safety`` are used.
+    mass : float
+        kg.
+    center_of_mass : (3,) float
+        Resting frame, mm.
+    torque_scale : float
+        mm.
+
+    Returns
+    -------
+    PartInsert
+    """
+    start = time.perf_counter()
+    spec = kit.tip.insert
+    rest_to_gripper = np.asarray(part_to_gripper, float) @ np.linalg.inv(np.asarray(pose, float))
+    base = PartInsert(
+        name,
+        False,
+        rest_to_gripper=rest_to_gripper,
+        mass=float(mass),
+        torque_scale=float(torque_scale),
+        center_of_mass=np.asarray(center_of_mass, float),
+    )
+
+    def fail(reason):
+        return _replace(base, reason=reason, seconds=time.perf_counter() - start)
+
+    if spec is None:
+        return fail(f"the kit's fingertip {kit.tip.name} declares no insert")
+    holes = ig.keepouts_in_insert(kit.tip)
+    vertices = trimesh.transform_points(mesh.vertices, part_to_gripper)
+    designed = ig.design_imprints(
+        vertices,
+        mesh.faces,
+        frames,
+        spec,
+        holes,
+        jaw_x,
+        pre_grasp_jaw_x,
+        grasp_width,
+        gripper.jaw_open_x,
+    )
+    if isinstance(designed, str):
+        return fail(designed)
+    shaped, patches = [], []
+    for k in range(2):
+        solid = ig.shape_insert(spec, holes, [designed.imprints[k].solid])
+        if isinstance(solid, str):
+            return fail(f"the {FINGERS[k]} insert: {solid}")
+        shaped.append(solid)
+        patches.append(
+            ig.contact_patch(
+                solid.mesh, designed.imprints[k].part, spec, settings.contact_tolerance
+            )
+        )
+    part = _replace(base, grasp=designed.grasp, imprints=designed)
+    quality = _rate(patches, designed.grasp, part, gripper, settings)
+    if isinstance(quality, str):
+        return _replace(
+            part,
+            reason=quality,
+            inserts=tuple(shaped),
+            patches=tuple(patches),
+            seconds=time.perf_counter() - start,
+        )
+    return _replace(
+        part,
+        ok=True,
+        inserts=tuple(shaped),
+        patches=tuple(patches),
+        quality=quality,
+        seconds=time.perf_counter() - start,
+    )
+
+
+def _replace(record, **changes):
+    from dataclasses import replace
+
+    return replace(record, **changes)
+
+
+def configuration_frames(kit, right_modules) -> ig.InsertFrames:
+    """Return the insert frames of a configuration given by its right finger's modules."""
+    from fingerplan.geometry.kinematics import forward_kinematics
+    from fingerplan.model import SequenceSet
+
+    config = Configuration(kit, tuple(right_modules[1:-1]))
+    chains = forward_kinematics(SequenceSet.from_configurations(kit, [config]))
+    rotation, origin = ig.tip_pose(chains)
+    return ig.insert_frames(kit.tip, rotation, origin)
+
+
+# -- sharing inserts ------------------------------------------------------------------------
+
+
+def _kills(parts: list, tolerance: float) -> dict:
+    """``kills[i, j]``: (2,) bool masks of part j's contact samples part i's imprints remove."""
+    meshes = {}
+    for i, p in enumerate(parts):
+        meshes[i] = [ig.to_trimesh(p.imprints.imprints[k].solid) for k in range(2)]
+    out = {}
+    for j, q in enumerate(parts):
+        probes = [patch.points + tolerance * patch.normals for patch in q.patches]
+        for i in range(len(parts)):
+            if i == j:
+                continue
+            masks = []
+            for k in range(2):
+                mesh = meshes[i][k]
+                if not len(mesh.faces) or not len(probes[k]):
+                    masks.append(np.zeros(len(probes[k]), dtype=bool))
+                    continue
+                lo, hi = mesh.bounds
+                near = np.all((probes[k] >= lo) & (probes[k] <= hi), axis=1)
+                mask = np.zeros(len(probes[k]), dtype=bool)
+                if near.any():
+                    mask[near] = ig.inside(mesh, probes[k][near])
+                masks.append(mask)
+            out[i, j] = masks
+    return out
+
+
+class _Sharing:
+    """Whether a set of parts can share one insert pair, cached by the set."""
+
+    def __init__(self, parts, kills, gripper, settings):
+        self.parts, self.kills = parts, kills
+        self.gripper, self.settings = gripper, settings
+        self.cache = {}
+
+    def keeps(self, j: int, group: frozenset) -> bool:
+        part = self.parts[j]
+        killers = frozenset(i for i in group if i != j and any(m.any() for m in self.kills[i, j]))
+        key = (j, killers)
+        if key in self.cache:
+            return self.cache[key]
+        patches = []
+        ok = True
+        for k, patch in enumerate(part.patches):
+            lost = np.zeros(len(patch.points), dtype=bool)
+            for i in killers:
+                lost |= self.kills[i, j][k]
+            kept = patch.areas[~lost].sum()
+            if kept < max(KEEP_FRACTION * patch.area, MIN_CONTACT_AREA):
+                ok = False
+                break
+            patches.append(_subset(patch, ~lost))
+        if ok and killers:
+            ok = not isinstance(_rate(patches, part.grasp, part, self.gripper, self.settings), str)
+        self.cache[key] = ok
+        return ok
+
+    def fits(self, group: frozenset) -> bool:
+        return all(self.keeps(j, group) for j in group)
+
+
+def _subset(patch: ig.ContactPatch, mask) -> ig.ContactPatch:
+    return ig.ContactPatch(
+        patch.points[mask],
+        patch.normals[mask],
+        patch.areas[mask],
+        patch.gaps[mask],
+        patch.candidates,
+        patch.candidate_normals,
+        patch.candidate_areas,
+        patch.in_contact,
+    )
+
+
+def fewest_groups(n: int, fits, max_nodes: int = MAX_SEARCH_NODES) -> tuple[list, bool]:
+    """Split items 0..n-1 into the fewest groups that each ``fits``.
+
+    ``fits(frozenset)`` must hold for every single item and for every subset of a group it
+    holds for (fewer imprints remove less). Branch and bound over the assignments in order,
+    each item into an existing group or a new one.
+
+    Returns
+    -------
+    groups : list of list of int
+    proven : bool
+        Whether the search finished within ``max_nodes`` (the count is then the least).
+    """
+    best = [[i] for i in range(n)]
+    nodes = 0
+    complete = True
+
+    def search(i, groups):
+        nonlocal best, nodes, complete
+        if len(groups) >= len(best):
+            return
+        if i == n:
+            best = [list(g) for g in groups]
+            return
+        nodes += 1
+        if nodes > max_nodes:
+            complete = False
+            return
+        for g in groups:
+            if fits(frozenset(g) | {i}):
+                g.append(i)
+                search(i + 1, groups)
+                g.pop()
+        groups.append([i])
+        search(i + 1, groups)
+        groups.pop()
+
+    search(0, [])
+    return best, complete
+
+
+# -- a plan's inserts -----------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class Insert:
+    """One finger's insert of a configuration, serving one or more parts.
+
+    Attributes
+    ----------
+    id : str
+        ``"K1-1-right"``: configuration, pair number, finger.
+    pair : str
+        ``"K1-1"``; the right and left insert of a pair serve the same parts.
+    configuration : str
+    finger : {"right", "left"}
+    mesh : trimesh.Trimesh
+        Watertight, in the fingertip's frame A, mm.
+    volume : float
+        mm^3.
+    mass : float
+        kg.
+    insert_to_tip : (4, 4) float
+        The insert frame I in A.
+    parts : tuple of str
+    served : tuple of dict
+        Per part: ``tip_to_gripper`` (4 x 4, A -> G at the part's grasp, the STL's pose),
+        ``jaw_x``, ``pre_grasp_jaw_x``, ``depth``, ``contact_area`` (this finger, mm^2),
+        ``contacts`` (points and normals into the part, in G), ``quality`` (both fingers).
+    file : str
+        The STL's name, once written.
+    """
+
+    id: str
+    pair: str
+    configuration: str
+    finger: str
+    mesh: trimesh.Trimesh
+    volume: float
+    mass: float
+    insert_to_tip: np.ndarray
+    parts: tuple
+    served: tuple
+    file: str = ""
+
+    def to_dict(self) -> dict:
+        """Return the plan.json entry (rounded like the rest of plan.json)."""
+        return {
+            "id": self.id,
+            "pair": self.pair,
+            "configuration": self.configuration,
+            "finger": self.finger,
+            "file": self.file,
+            "frame": "the fingertip's frame A, mm",
+            "volume": round(self.volume, 3),
+            "mass": round(self.mass, 9),
+            "watertight": bool(self.mesh.is_watertight),
+            "insert_to_tip": _round(self.insert_to_tip),
+            "parts": list(self.parts),
+            "served": [
+                {
+                    "part": s["part"],
+                    "tip_to_gripper": _round(s["tip_to_gripper"]),
+                    "jaw_x": round(float(s["jaw_x"]), 6),
+                    "pre_grasp_jaw_x": round(float(s["pre_grasp_jaw_x"]), 6),
+                    "depth": round(float(s["depth"]), 6),
+                    "contact_area": round(float(s["contact_area"]), 3),
+                    "contacts": [
+                        {"point": _round(p), "normal": _round(n)}
+                        for p, n in zip(s["contact_points"], s["contact_normals"], strict=True)
+                    ],
+                    **s["quality"].to_dict(),
+                }
+                for s in self.served
+            ],
+        }
+
+
+def _round(array, digits: int = 6):
+    return np.round(np.asarray(array, dtype=float), digits).tolist()
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class InsertDesign:
+    """The inserts of a plan, and the parts that keep their pads.
+
+    Attributes
+    ----------
+    inserts : tuple of Insert
+    parts : dict
+        ``{part name: {"status": "insert" or "pads", "pair": ..., "reason": ...,
+        "configuration": ...}}`` for every gripped part.
+    groups : dict
+        ``{configuration: {"pairs": n, "proven": bool}}``.
+    seconds : float
+    """
+
+    inserts: tuple
+    parts: dict
+    groups: dict
+    seconds: float
+
+    def to_dict(self) -> dict:
+        """Return the plan.json additions: ``inserts`` and ``insert_parts``."""
+        return {
+            "inserts": [i.to_dict() for i in self.inserts],
+            "insert_parts": [{"part": name, **entry} for name, entry in self.parts.items()],
+            "insert_groups": self.groups,
+        }
+
+
+def _plan_meshes(data, settings, meshes):
+    from fingerplan.geometry.mesh import load_part
+
+    out = {}
+    for part in data["parts"]:
+        if part.get("status") != "gripped":
+            continue
+        if meshes is not None and part["name"] in meshes:
+            out[part["name"]] = meshes[part["name"]]
+            continue
+        try:
+            out[part["name"]] = load_part(
+                part["file"], units=settings.units, density=settings.density
+            ).mesh
+        except (FingerplanError, KeyError, TypeError) as error:
+            out[part["name"]] = str(getattr(error, "message", error))
+    return out
+
+
+def _settings(data) -> Settings:
+    stored = dict(data.get("settings", {}))
+    known = {f for f in Settings.__dataclass_fields__}
+    try:
+        return Settings(**{k: v for k, v in stored.items() if k in known})
+    except (FingerplanError, TypeError):
+        return Settings()
+
+
+def design_inserts(
+    plan, meshes=None, *, kit=None, settings: Settings | None = None
+) -> InsertDesign:
+    """Design the inserts of an existing plan.
+
+    Parameters
+    ----------
+    plan : dict or path of a plan.json
+    meshes : dict, optional
+        ``{part name: trimesh.Trimesh}`` in file coordinates, mm; by default each part's
+        file is read.
+    kit : Kit or str, optional
+        The kit with its insert blank; by default the plan's kit.
+    settings : Settings, optional
+        By default the plan's own.
+
+    Returns
+    -------
+    InsertDesign
+
+    Raises
+    ------
+    InputError
+        If the plan cannot be read or its kit declares no insert.
+    """
+    start = time.perf_counter()
+    data = _read_plan(plan)
+    settings = settings or _settings(data)
+    kit = load_kit(kit or data["kit"].get("file") or data["kit"]["name"])
+    gripper = load_gripper(data["gripper"].get("file") or data["gripper"]["name"])
+    if kit.tip.insert is None:
+        raise InputError(
+            f"kit {kit.name}'s fingertip {kit.tip.name} declares no insert: add a [tip.insert] "
+            "table to the kit file",
+            "kit",
+        )
+    meshes = _plan_meshes(data, settings, meshes)
+    by_config = {c["id"]: c for c in data["configurations"]}
+    report, inserts, groups = {}, [], {}
+    for cid, config in by_config.items():
+        frames = configuration_frames(kit, config["right"])
+        solo = []
+        for name in config["parts"]:
+            part = next(p for p in data["parts"] if p["name"] == name)
+            mesh = meshes.get(name)
+            if isinstance(mesh, str) or mesh is None:
+                report[name] = _pads(cid, f"the part file cannot be read: {mesh}")
+                continue
+            result = design_part_insert(
+                name,
+                mesh,
+                part["part_to_gripper"],
+                part["pose"],
+                float(part["jaw_x"]),
+                float(part["pre_grasp_jaw_x"]),
+                float(part["grasp"]["width"]),
+                frames,
+                kit,
+                gripper,
+                settings,
+                mass=float(part["mass"]),
+                center_of_mass=part["center_of_mass"],
+                torque_scale=float(part["grasp"]["torque_scale"]),
+            )
+            if result.ok:
+                solo.append(result)
+            else:
+                report[name] = _pads(cid, result.reason)
+        if not solo:
+            groups[cid] = {"pairs": 0, "proven": True}
+            continue
+        kills = _kills(solo, settings.contact_tolerance)
+        sharing = _Sharing(solo, kills, gripper, settings)
+        partition, proven = fewest_groups(len(solo), sharing.fits)
+        pairs = _cut_pairs(cid, partition, solo, frames, kit, gripper, settings, report)
+        inserts += pairs
+        groups[cid] = {"pairs": len(pairs) // 2, "proven": bool(proven)}
+    return InsertDesign(tuple(inserts), report, groups, time.perf_counter() - start)
+
+
+def _pads(configuration, reason):
+    return {"status": "pads", "configuration": configuration, "pair": None, "reason": reason}
+
+
+def _cut_pairs(cid, partition, solo, frames, kit, gripper, settings, report) -> list:
+    """Cut each group's insert pair and measure every part on it.
+
+    A part that fails on its group's pair goes to a pair of its own (its solo pair).
+    """
+    spec = kit.tip.insert
+    holes = ig.keepouts_in_insert(kit.tip)
+    out = []
+    queue = [list(g) for g in partition]
+    number = 0
+    while queue:
+        group = queue.pop(0)
+        shaped, results = _cut_group(group, solo, spec, holes, gripper, settings)
+        failed = [j for j, r in results.items() if isinstance(r, str)]
+        if failed and len(group) > 1:
+            keep = [j for j in group if j not in failed]
+            queue = [keep] + [[j] for j in failed] + queue
+            continue
+        number += 1
+        pair = f"{cid}-{number}"
+        for j, r in results.items():
+            name = solo[j].name
+            if isinstance(r, str):
+                report[name] = _pads(cid, r)
+            else:
+                report[name] = {
+                    "status": "insert",
+                    "configuration": cid,
+                    "pair": pair,
+                    "reason": "",
+                }
+        served = [j for j, r in results.items() if not isinstance(r, str)]
+        if not served or isinstance(shaped, str):
+            continue
+        for k, finger in enumerate(FINGERS):
+            entries = []
+            for j in served:
+                part, (patches, quality) = solo[j], results[j]
+                tip_to_gripper = part.grasp.insert_to_gripper[k] @ np.linalg.inv(
+                    frames.insert_to_tip
+                )
+                insert_to_gripper = part.grasp.insert_to_gripper[k]
+                pick = np.flatnonzero(quality.contacts.side == k)
+                rest_to_gripper = part.rest_to_gripper
+                entries.append(
+                    {
+                        "part": part.name,
+                        "tip_to_gripper": tip_to_gripper,
+                        "insert_to_gripper": insert_to_gripper,
+                        "jaw_x": part.grasp.jaw_x,
+                        "pre_grasp_jaw_x": part.grasp.pre_grasp_jaw_x,
+                        "depth": part.grasp.depth,
+                        "contact_area": patches[k].area,
+                        "contact_points": trimesh.transform_points(
+                            quality.contacts.points[pick], rest_to_gripper
+                        ),
+                        "contact_normals": quality.contacts.normals[pick]
+                        @ rest_to_gripper[:3, :3].T,
+                        "quality": quality,
+                    }
+                )
+            mesh = shaped[k].mesh.copy()
+            mesh.apply_transform(frames.insert_to_tip)
+            out.append(
+                Insert(
+                    id=f"{pair}-{finger}",
+                    pair=pair,
+                    configuration=cid,
+                    finger=finger,
+                    mesh=mesh,
+                    volume=shaped[k].volume,
+                    mass=shaped[k].mass,
+                    insert_to_tip=frames.insert_to_tip,
+                    parts=tuple(solo[j].name for j in served),
+                    served=tuple(entries),
+                )
+            )
+    return out
+
+
+def _cut_group(group, solo, spec, holes, gripper, settings):
+    if len(group) == 1:
+        part = solo[group[0]]
+        return list(part.inserts), {group[0]: (list(part.patches), part.quality)}
+    shaped = []
+    for k in range(2):
+        solid = ig.shape_insert(spec, holes, [solo[j].imprints.imprints[k].solid for j in group])
+        if isinstance(solid, str):
+            return solid, {j: f"the shared insert: {solid}" for j in group}
+        shaped.append(solid)
+    results = {}
+    for j in group:
+        part = solo[j]
+        patches = [
+            ig.contact_patch(
+                shaped[k].mesh, part.imprints.imprints[k].part, spec, settings.contact_tolerance
+            )
+            for k in range(2)
+        ]
+        quality = _rate(patches, part.grasp, part, gripper, settings)
+        results[j] = quality if isinstance(quality, str) else (patches, quality)
+    return shaped, results
+
+
+def _read_plan(plan) -> dict:
+    if isinstance(plan, dict):
+        return plan
+    if hasattr(plan, "to_dict"):
+        return plan.to_dict()
+    path = Path(plan)
+    try:
+        data = json.loads(path.read_text())
+    except OSError as error:
+        raise InputError(f"cannot read the plan: {error.strerror}", str(path)) from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as error:
+        raise InputError(f"not a plan.json: {error}", str(path)) from None
+    for key in ("kit", "gripper", "parts", "configurations"):
+        if not isinstance(data, dict) or key not in data:
+            raise InputError(f"not a plan.json: it has no '{key}'", str(path))
+    return data
+
+
+def write_inserts(design: InsertDesign, plan, out_dir) -> dict:
+    """Write one STL per insert and the plan.json with its ``inserts`` into a directory.
+
+    Returns
+    -------
+    dict
+        ``{"plan": path, "stls": [paths]}``.
+    """
+    from fingerplan.outputs import atomic_write
+
+    out = Path(out_dir)
+    data = dict(_read_plan(plan))
+    stls, written = [], []
+    for insert in design.inserts:
+        name = f"insert-{insert.id}.stl"
+        stls.append(atomic_write(out / name, insert.mesh.export(file_type="stl")))
+        written.append(_with_file(insert, name))
+    design = InsertDesign(tuple(written), design.parts, design.groups, design.seconds)
+    data.update(design.to_dict())
+    path = atomic_write(out / "plan.json", json.dumps(data, indent=2, sort_keys=True) + "\n")
+    return {"plan": path, "stls": stls, "design": design}
+
+
+def _with_file(insert: Insert, name: str) -> Insert:
+    return _replace(insert, file=name)
+
+
+# -- checks ---------------------------------------------------------------------------------
+
+
+def check_inserts(plan, meshes=None, directory=None, samples: int = 5, edge: float = 1.0) -> list:
+    """Re-check a plan's inserts without the designer, the solvers or FCL.
+
+    Per insert: its STL is a watertight solid of the stated volume that stays inside the
+    kit's blank, leaves every fastening hole with its wall, and keeps the wall behind the
+    shaped surface; per part it serves: the part (read from its file) does not enter the
+    insert at the grasp, during the closing from the pre-grasp opening or during the
+    descent (sampled surface points, trimesh containment), and every stored contact lies on
+    both surfaces within the contact tolerance.
+
+    Parameters
+    ----------
+    plan : dict or path of a plan.json with ``inserts``
+    meshes : dict, optional
+        ``{part name: trimesh.Trimesh}`` in file coordinates, mm.
+    directory : path, optional
+        Where the STLs are; by default beside the plan.json.
+    samples : int
+        Positions sampled along the closing (three times as many along the descent).
+    edge : float
+        Spacing of the surface samples, mm.
+
+    Returns
+    -------
+    list of str
+        The problems found; empty when the inserts are sound.
+    """
+    data = _read_plan(plan)
+    base = (
+        Path(directory)
+        if directory
+        else (Path(plan).parent if not isinstance(plan, dict) else Path("."))
+    )
+    settings = _settings(data)
+    tolerance = settings.contact_tolerance + 1e-6
+    problems = []
+    try:
+        kit = load_kit(data["kit"].get("file") or data["kit"]["name"])
+    except FingerplanError as error:
+        return [str(error)]
+    spec = kit.tip.insert
+    if spec is None:
+        return (
+            ["the plan has inserts, but its kit declares no insert blank"]
+            if data.get("inserts")
+            else []
+        )
+    parts = {p["name"]: p for p in data["parts"]}
+    configs = {c["id"]: c for c in data["configurations"]}
+    loaded = _plan_meshes(data, settings, meshes)
+    lo, hi = ig.blank_box(spec)
+    holes = ig.keepouts_in_insert(kit.tip)
+    for entry in data.get("inserts", []):
+        where = f"insert {entry.get('id')}"
+        path = base / entry.get("file", "")
+        try:
+            mesh = trimesh.load_mesh(path, file_type="stl", process=True)
+        except (OSError, ValueError) as error:
+            problems.append(f"{where}: cannot read {path}: {error}")
+            continue
+        if not mesh.is_watertight or not mesh.is_volume:
+            problems.append(f"{where}: the STL is not a watertight solid")
+            continue
+        if abs(mesh.volume - float(entry["volume"])) > 1e-3 * max(1.0, float(entry["volume"])):
+            problems.append(f"{where}: volume {mesh.volume:.3f} mm^3, plan says {entry['volume']}")
+        insert_to_tip = np.asarray(entry["insert_to_tip"], float)
+        local = ig.to_trimesh(ig.to_manifold(mesh.vertices, mesh.faces))
+        local.apply_transform(np.linalg.inv(insert_to_tip))
+        problems += _check_solid(where, local, spec, holes, lo, hi)
+        config = configs.get(entry.get("configuration"))
+        if config is None or entry.get("finger") not in FINGERS:
+            problems.append(f"{where}: unknown configuration or finger")
+            continue
+        frames = configuration_frames(kit, config["right"])
+        if not np.allclose(insert_to_tip, frames.insert_to_tip, atol=1e-6):
+            problems.append(f"{where}: insert_to_tip is not the kit's pad frame")
+        for served in entry.get("served", []):
+            name = served["part"]
+            if name not in entry.get("parts", []):
+                problems.append(f"{where}: serves {name} without listing it")
+            if name not in parts or parts[name].get("configuration") != entry["configuration"]:
+                problems.append(f"{where}: serves {name}, which its configuration does not grip")
+                continue
+            part_mesh = loaded.get(name)
+            if isinstance(part_mesh, str) or part_mesh is None:
+                continue
+            problems += _check_motion(
+                where,
+                local,
+                part_mesh,
+                parts[name],
+                served,
+                frames,
+                entry["finger"],
+                tolerance,
+                samples,
+                edge,
+            )
+    return problems
+
+
+def _check_solid(where, local, spec, holes, lo, hi) -> list:
+    problems = []
+    tol = 1e-4
+    if np.any(local.bounds[0] < lo - tol) or np.any(local.bounds[1] > hi + tol):
+        problems.append(f"{where}: the insert leaves its blank")
+    # Probe points: on each hole's wall cylinder and in the wall behind the shaped surface
+    # the insert must be solid; in each hole it must be empty.
+    for i, (x, y, radius, depth) in enumerate(holes):
+        angles = np.linspace(0, 2 * np.pi, 16, endpoint=False)
+        rings = []
+        for r in (radius + 0.05, radius + spec.min_wall - 0.05):
+            for z in np.linspace(0.05, min(depth + spec.min_wall, spec.thickness) - 0.05, 5):
+                rings.append(
+                    np.stack([x + r * np.cos(angles), y + r * np.sin(angles), np.full(16, z)], 1)
+                )
+        wall = np.vstack(rings)
+        wall = wall[np.all((wall > lo + 0.02) & (wall < hi - 0.02), axis=1)]
+        if len(wall) and not ig.inside(local, wall).all():
+            problems.append(f"{where}: fastening hole {i} does not keep its wall")
+        inside = np.stack(
+            [
+                x + 0.5 * radius * np.cos(angles),
+                y + 0.5 * radius * np.sin(angles),
+                np.full(16, depth / 2),
+            ],
+            1,
+        )
+        if ig.inside(local, inside).any():
+            problems.append(f"{where}: fastening hole {i} is not open")
+    if spec.min_wall > 0:
+        grid = np.stack(
+            np.meshgrid(
+                np.linspace(lo[0] + 0.05, hi[0] - 0.05, 13),
+                np.linspace(lo[1] + 0.05, hi[1] - 0.05, 13),
+                [0.05, spec.min_wall - 0.05],
+                indexing="ij",
+            ),
+            -1,
+        ).reshape(-1, 3)
+        clear = np.ones(len(grid), dtype=bool)
+        for x, y, radius, _depth in holes:
+            clear &= np.hypot(grid[:, 0] - x, grid[:, 1] - y) > radius + 0.05
+        if not ig.inside(local, grid[clear]).all():
+            problems.append(
+                f"{where}: the wall behind the shaped surface is thinner than {spec.min_wall:g} mm"
+            )
+    return problems
+
+
+def _check_motion(
+    where, local, part_mesh, part, served, frames, finger, tolerance, samples, edge
+) -> list:
+    problems = []
+    name = served["part"]
+    k = FINGERS.index(finger)
+    jaw, pre = float(served["jaw_x"]), float(served["pre_grasp_jaw_x"])
+    tip_to_gripper = np.asarray(served["tip_to_gripper"], float)
+    expected = frames.insert_to_gripper(jaw)[k] @ np.linalg.inv(frames.insert_to_tip)
+    if not np.allclose(tip_to_gripper, expected, atol=1e-4):
+        problems.append(f"{where}: {name}: its pose is not the kinematics' at jaw {jaw}")
+        return problems
+    insert_to_gripper = tip_to_gripper @ frames.insert_to_tip
+    gripper_to_insert = np.linalg.inv(insert_to_gripper)
+    part_to_gripper = np.asarray(part["part_to_gripper"], float)
+    vertices = trimesh.transform_points(part_mesh.vertices, gripper_to_insert @ part_to_gripper)
+    placed = trimesh.Trimesh(vertices, part_mesh.faces, process=False)
+    lo, hi = local.bounds
+    # Surface samples of both solids: a sample of one inside the other deeper than the
+    # contact tolerance is a collision; touching within it is not.
+    points, _normals, _areas = ig.surface_samples(placed, lo - 1.0, hi + 1.0, edge=edge)
+    ins_points, _n, _a = ig.surface_samples(local, lo - 1.0, hi + 1.0, edge=edge)
+    closing = np.array([0.0, 0.0, 1.0])  # opening the jaws moves the part along +z_I
+    descent = insert_to_gripper[:3, :3].T @ np.array([0.0, 0.0, 1.0])
+    reach = float(np.linalg.norm(hi - lo)) + float(np.ptp(vertices, axis=0).max())
+    phases = [
+        ("at the grasp", np.zeros((1, 3))),
+        ("closing", np.outer(np.linspace(0, pre - jaw, samples), closing)),
+        ("descent", (pre - jaw) * closing + np.outer(np.linspace(0, reach, 3 * samples), descent)),
+    ]
+    p_lo, p_hi = placed.bounds
+    for phase, offsets in phases:
+        for offset in offsets:
+            if _enters(local, points + offset, lo, hi, tolerance) or _enters(
+                placed, ins_points - offset, p_lo, p_hi, tolerance
+            ):
+                problems.append(f"{where}: {name} enters the insert {phase}")
+                break
+    # The stored contacts lie on both surfaces.
+    for contact in served.get("contacts", []):
+        point = trimesh.transform_points(
+            np.asarray(contact["point"], float)[None], gripper_to_insert
+        )
+        on_part, on_insert = ig.surface_distance(placed, point), ig.surface_distance(local, point)
+        if on_part[0] > 1e-3 or on_insert[0] > tolerance:
+            problems.append(f"{where}: {name}: a contact does not lie on both surfaces")
+            break
+    return problems
+
+
+def _enters(solid: trimesh.Trimesh, points, lo, hi, tolerance: float) -> bool:
+    """Whether any point lies inside a solid deeper than the tolerance."""
+    near = np.all((points > lo) & (points < hi), axis=1)
+    if not near.any():
+        return False
+    candidates = points[near]
+    deep = candidates[ig.inside(solid, candidates)]
+    return bool(len(deep) and np.any(ig.surface_distance(solid, deep) > tolerance))
