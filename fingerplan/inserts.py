@@ -29,6 +29,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import manifold3d as m3
 import numpy as np
 import trimesh
 
@@ -55,6 +56,8 @@ __all__ = [
     "InsertDesign",
     "insert_quality",
     "design_part_insert",
+    "slice_grasp",
+    "configuration_frames",
     "design_inserts",
     "write_inserts",
     "check_inserts",
@@ -326,6 +329,63 @@ def design_part_insert(
         quality=quality,
         seconds=time.perf_counter() - start,
     )
+
+
+def slice_grasp(
+    mesh_rest: trimesh.Trimesh, height: float, chains, gripper, reach: float, margin: float = 5.0
+):
+    """Place a part for an insert grasp across it at a height.
+
+    For parts without a pad grasp (a cone, a gear across its teeth), this gives the pose an
+    insert grasp starts from: the grasp axis along the resting frame's x, the pad planes
+    touching the part's extremes along it within ``reach`` of the grasp height and of its
+    centre line (the blank's half-extent), the grasp centre on the pads' centre.
+
+    Parameters
+    ----------
+    mesh_rest : trimesh.Trimesh
+        The part in its resting frame (table z = 0, +z up), mm.
+    height : float
+        Height of the grasp centre, mm.
+    chains : Chains
+        One configuration (:func:`~fingerplan.geometry.kinematics.forward_kinematics`).
+    gripper : Gripper
+    reach : float
+        Half-extent of the blank on the pad face, mm.
+    margin : float
+        Pre-grasp clearance of the pads, mm.
+
+    Returns
+    -------
+    dict or str
+        ``part_to_gripper`` (rest -> G), ``jaw_x``, ``pre_grasp_jaw_x``, ``width``, or why
+        there is none.
+    """
+    solid = ig.to_manifold(mesh_rest.vertices, mesh_rest.faces)
+    y_mid = float(np.mean(mesh_rest.bounds[:, 1]))
+    big = 1e4
+    band = solid ^ m3.Manifold.cube([2 * big, 2 * reach, 2 * reach]).translate(
+        [-big, y_mid - reach, height - reach]
+    )
+    if band.is_empty():
+        return f"the part has nothing within {reach:g} mm of {height:g} mm"
+    box = np.asarray(band.bounding_box(), dtype=float)
+    width = float(box[3] - box[0])
+    center = np.array([(box[3] + box[0]) / 2, y_mid, height])
+    pad = chains.pad_center[0]
+    jaw = width / 2 - pad[0]
+    if not gripper.jaw_closed_x <= jaw <= gripper.jaw_open_x:
+        return f"the part is {width:.1f} mm wide there, outside the gripper's span"
+    rest_to_gripper = np.diag([1.0, -1.0, -1.0, 1.0])
+    rest_to_gripper[:3, 3] = np.array([0.0, pad[1], pad[2]]) - rest_to_gripper[:3, :3] @ center
+    half = float(np.abs(mesh_rest.vertices[:, 0] - center[0]).max())
+    pre = float(np.clip(half + margin - pad[0], jaw, gripper.jaw_open_x))
+    return {
+        "part_to_gripper": rest_to_gripper,
+        "jaw_x": float(jaw),
+        "pre_grasp_jaw_x": pre,
+        "width": width,
+    }
 
 
 def _replace(record, **changes):

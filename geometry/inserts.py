@@ -109,9 +109,12 @@ def to_manifold(vertices, faces) -> m3.Manifold:
     ValueError
         If manifold3d refuses the mesh (it is not a closed, oriented 2-manifold).
     """
-    mesh = m3.Mesh(
-        vert_properties=np.ascontiguousarray(vertices, dtype=np.float64),
-        tri_verts=np.ascontiguousarray(faces, dtype=np.uint32),
+    # Double precision where this manifold3d has it: a part's vertices are not rounded.
+    kind = getattr(m3, "Mesh64", None)
+    dtype = np.float64 if kind is not None else np.float32
+    mesh = (kind or m3.Mesh)(
+        vert_properties=np.array(vertices, dtype=dtype, order="C"),
+        tri_verts=np.array(faces, dtype=np.uint64 if kind is not None else np.uint32, order="C"),
     )
     solid = m3.Manifold(mesh)
     status = solid.status()
@@ -501,6 +504,79 @@ def imprint(
     return Imprint(solid, part_in_insert, time.perf_counter() - start)
 
 
+TIP_RELIEF = 1.0
+"""Radius round a sharp tip that is relieved rather than seated on, mm."""
+
+SEAT_MIN_FACING = 0.2
+"""Samples whose normal is within this cosine of square to the closing seat the part."""
+
+
+def _sharp_vertices(part: trimesh.Trimesh, lo, hi) -> np.ndarray:
+    """Vertices inside a box where the surface turns by more than 60 degrees (tips)."""
+    near = np.flatnonzero(np.all((part.vertices >= lo) & (part.vertices <= hi), axis=1))
+    if not len(near):
+        return near
+    sharp = []
+    normals = part.face_normals
+    for v in near:
+        faces = part.vertex_faces[v]
+        faces = faces[faces >= 0]
+        if len(faces) and np.min(normals[faces] @ part.vertex_normals[v]) < 0.5:
+            sharp.append(v)
+    return np.array(sharp, dtype=np.int64)
+
+
+def seat_offset(solid: m3.Manifold, part: trimesh.Trimesh, spec: InsertSpec):
+    """How much further the part could close into its imprint before it first touches.
+
+    Square-on the imprint fits the part; on faces inclined to the closing (a cone's socket)
+    the grown imprint leaves a gap that the jaws would close. For each surface sample and
+    each smooth vertex facing the closing by more than :data:`SEAT_MIN_FACING`, the
+    distance along the closing to the imprint's surface is its gap over that cosine; the
+    least of them, slightly shortened. Sharp tips (a cone's apex) would touch first and
+    seat the part on a point: they are left out, and get a relief instead.
+
+    Returns
+    -------
+    offset : float
+        mm (>= 0).
+    tips : (k, 3) float
+        The sharp vertices in the blank, in I.
+    """
+    lo, hi = blank_box(spec)
+    points, normals, _areas = surface_samples(part, lo, hi)
+    tips = _sharp_vertices(part, lo, hi)
+    near = np.all((part.vertices >= lo) & (part.vertices <= hi), axis=1)
+    near[tips] = False
+    # The mesh's own vertices too: on a faceted surface they stand out furthest.
+    points = np.vstack([points, part.vertices[near]])
+    normals = np.vstack([normals, part.vertex_normals[near]])
+    facing = -normals[:, 2]
+    use = facing > SEAT_MIN_FACING
+    for tip in part.vertices[tips]:  # the tips' neighbourhoods get the relief
+        use &= np.linalg.norm(points - tip, axis=1) > TIP_RELIEF
+    if not use.any() or solid.is_empty():
+        return 0.0, part.vertices[tips]
+    gaps = surface_distance(to_trimesh(solid), points[use])
+    along = gaps / facing[use]
+    return float(max(0.0, 0.95 * along.min() - 1e-4)), part.vertices[tips]
+
+
+def _seated(found: Imprint, spec: InsertSpec) -> Imprint:
+    """Move an imprint towards the part by its seat offset (the part closes into it)."""
+    offset, tips = seat_offset(found.solid, found.part, spec)
+    if offset <= 0:
+        return found
+    lo, hi = blank_box(spec)
+    moved = found.solid.translate([0.0, 0.0, offset])
+    if len(tips):
+        radius = max(TIP_RELIEF, offset + max(spec.clearance, MIN_CLEARANCE)) + 0.05
+        relief = [m3.Manifold.sphere(radius, 16).translate(list(tip)) for tip in tips]
+        moved = m3.Manifold.batch_boolean([moved, *relief], m3.OpType.Add)
+    moved = _cut(moved, lo - 2e-3, hi + 2e-3)
+    return Imprint(moved, found.part, found.seconds)
+
+
 def forbidden_prisms(spec: InsertSpec, holes: np.ndarray) -> list:
     """Return the regions the imprint must stay out of, as ``(solid, top_z)`` pairs in I.
 
@@ -615,6 +691,7 @@ def design_imprints(
                 imprints.append(imprint(mesh, spec, grasp.travel, grasp.descent[k]))
             except ValueError as error:
                 return f"the imprint cannot be cut: {error}"
+        imprints = [_seated(i, spec) for i in imprints]
         over = max(intrusion(i.solid, prisms) for i in imprints)
         if over <= 1e-6:
             return DesignedImprints(
