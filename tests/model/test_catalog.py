@@ -109,3 +109,56 @@ def test_bad_gripper_file(tmp_path):
 def test_unknown_name_lists_known():
     with pytest.raises(CatalogError, match="wbk-paper"):
         load_kit("no-such-kit")
+
+
+# -- the fingertip's insert blank -------------------------------------------------------------
+
+
+def test_wbk_paper_declares_an_insert_with_assumed_values():
+    from fingerplan.model import load_kit
+
+    spec = load_kit("wbk-paper").tip.insert
+    assert spec is not None
+    assert list(spec.size[:2]) == list(load_kit("wbk-paper").tip.pad_size)
+    assert spec.thickness > spec.min_wall + spec.clearance
+    assert set(spec.assumed) >= {"min_wall", "clearance", "density"}
+    assert spec.keepouts.shape == (2, 4)
+
+
+@pytest.mark.parametrize(
+    "edit, key",
+    [
+        ("size = [24.0, 24.0, -8.0]", "tip.insert.size"),
+        ("size = [24.0, 24.0]", "tip.insert.size"),
+        ("min_wall = 9.9", "tip.insert"),
+        ("density = 0", "tip.insert.density"),
+        ("clearance = -0.1", "tip.insert.clearance"),
+        ("keepouts = 3", "tip.insert.keepouts"),
+        ("keepouts = [{ center = [11.5, 0.0], diameter = 2.5, depth = 4.0 }]", "tip.insert"),
+        ("keepouts = [{ center = [0.0, 0.0], diameter = 2.5, depth = 40.0 }]", "tip.insert"),
+        ("keepouts = [{ centre = [0.0, 0.0], diameter = 2.5, depth = 4.0 }]", "keepouts[0]"),
+        ("colour = 3", "tip.insert.colour"),
+    ],
+)
+def test_bad_insert_values_are_refused_with_file_and_key(edit, key, tmp_path):
+    from fingerplan.model import CatalogError, load_kit
+    from fingerplan.model.catalog import catalog_dir
+
+    text = (catalog_dir() / "wbk-paper.toml").read_text()
+    name = edit.split(" = ")[0]
+    lines = text.split("\n")
+    start = lines.index("[tip.insert]")
+    end = next(i for i in range(start + 1, len(lines)) if lines[i].startswith("assumed"))
+    body = "\n".join(lines[start + 1 : end])
+    import re
+
+    if re.search(rf"^{name} = ", body, re.M):
+        body = re.sub(rf"^{name} = (\[\n(.|\n)*?\n\]|.*)$", edit, body, count=1, flags=re.M)
+    else:
+        body = body + "\n" + edit
+    path = tmp_path / "kit.toml"
+    path.write_text("\n".join([*lines[: start + 1], body, *lines[end:]]))
+    with pytest.raises(CatalogError) as info:
+        load_kit(path)
+    assert str(path) in str(info.value)
+    assert key in str(info.value)
