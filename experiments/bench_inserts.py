@@ -1,0 +1,98 @@
+"""Benchmark: a part's own insert pair designed at one grasp, up to 20k faces.
+
+For seeded cones, heavy balls, bevel gears and flat blocks (the generators of
+tests/geometry/test_inserts.py) at several mesh sizes: the best wall time over repeats of
+``design_part_insert`` (imprints of both fingers, the shaped inserts, contact patches,
+epsilon bracket and holding check) and its parts. Target on a 2-core machine: <= 2 s per
+part up to 20k faces. Prints JSON.
+
+    python experiments/bench_inserts.py [repeats]
+"""
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import trimesh
+from machine import machine
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from tests.geometry.test_inserts import _insert, ball, bevel_gear, block, cone  # noqa: E402
+
+
+def sized(kind: str, faces: int):
+    """A part of about ``faces`` faces, and the height to grip it at."""
+    if kind == "cone":
+        mesh = cone(0)
+        sections = max(16, faces // 2)
+        radius = float(mesh.extents[1] / 2)
+        length = float(mesh.extents[0])
+        mesh = trimesh.creation.cone(radius, length, sections=sections)
+        mesh.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [0, 1, 0]))
+        mesh.apply_translation([-length / 2, 0.0, radius + 1.0])
+        return mesh, radius + 1.0, 2.7
+    if kind == "ball":
+        mesh, density = ball(3)
+        level = int(np.clip(round(np.log(faces / 20) / np.log(4)), 1, 6))
+        radius = float(mesh.extents[2] / 2)
+        mesh = trimesh.creation.icosphere(subdivisions=level, radius=radius)
+        mesh.apply_translation([0.0, 0.0, radius])
+        return mesh, radius, density
+    if kind == "gear":
+        mesh = bevel_gear(7)
+    else:
+        mesh = block(5)
+    while len(mesh.faces) * 4 <= faces:
+        vertices, faces_ = trimesh.remesh.subdivide(mesh.vertices, mesh.faces)
+        mesh = trimesh.Trimesh(vertices, faces_)
+    height = 13.5 if kind == "gear" else float(mesh.bounds[1, 2]) / 2
+    return mesh, height, 2.7
+
+
+def main(repeats: int = 3) -> None:
+    rows = []
+    for kind in ("cone", "ball", "gear", "block"):
+        for target in (1_000, 5_000, 20_000):
+            mesh, height, density = sized(kind, target)
+            best, result = np.inf, None
+            for _ in range(repeats):
+                start = time.perf_counter()
+                result, *_ = _insert(mesh, height, density=density)
+                best = min(best, time.perf_counter() - start)
+            rows.append(
+                {
+                    "part": kind,
+                    "faces": len(mesh.faces),
+                    "seconds_best": round(best, 3),
+                    "ok": result.ok,
+                    "reason": result.reason,
+                    "holds": bool(result.quality.holds) if result.quality else False,
+                    "contact_area": [round(float(a), 1) for a in result.contact_area],
+                    "imprint_seconds": round(
+                        sum(i.seconds for i in result.imprints.imprints), 3
+                    )
+                    if result.imprints
+                    else None,
+                }
+            )
+            print(json.dumps(rows[-1]), file=sys.stderr)
+    worst = max(r["seconds_best"] for r in rows if r["faces"] <= 21_000)
+    print(
+        json.dumps(
+            {
+                "benchmark": "inserts",
+                "machine": machine(repeats=repeats, note="2 shared cores, best of repeats"),
+                "target_seconds_per_part": 2.0,
+                "worst_seconds_up_to_20k_faces": worst,
+                "parts": rows,
+            },
+            indent=2,
+        )
+    )
+
+
+if __name__ == "__main__":
+    main(int(sys.argv[1]) if len(sys.argv) > 1 else 3)
