@@ -1,11 +1,15 @@
 import json
 
+import pytest
+
 from fingerplan.executors import make_executor
-from fingerplan.family import part_stage, plan_family
+from fingerplan.family import plan_family
+from fingerplan.pipeline import part_stage
 
 from .test_family import _diff
 
 
+@pytest.mark.slow
 def test_dask_local_cluster_gives_the_same_plan(small_family, quick, small_plan):
     on_dask = plan_family(
         small_family, "schunk-egl-90", "wbk-paper", quick, executor="dask-local:2"
@@ -32,6 +36,7 @@ def boom(task):
     raise RuntimeError(f"cannot handle {task}")
 
 
+@pytest.mark.slow
 def test_a_task_that_raises_is_reported_not_fatal():
     with make_executor("dask-local:2") as ex:
         out = ex.map(boom, ["a", "b"])
@@ -40,7 +45,7 @@ def test_a_task_that_raises_is_reported_not_fatal():
 
 
 def test_worker_failure_fails_only_that_part(small_family, quick, monkeypatch):
-    import fingerplan.family as family
+    import fingerplan.pipeline as pipeline
 
     calls = {"n": 0}
     real = part_stage
@@ -51,7 +56,7 @@ def test_worker_failure_fails_only_that_part(small_family, quick, monkeypatch):
         calls["n"] += 1
         return real(task, **kwargs)
 
-    monkeypatch.setattr(family, "part_stage", flaky)
+    monkeypatch.setattr(pipeline, "part_stage", flaky)
     plan = plan_family(small_family[:3], "schunk-egl-90", "wbk-paper", quick)
     status = {p.name: (p.status, p.reason) for p in plan.parts}
     assert status[small_family[1].stem][0] == "failed"
