@@ -1,10 +1,12 @@
 """Benchmark: a part's own insert pair designed at one grasp, up to 20k faces.
 
 For seeded cones, heavy balls, bevel gears and flat blocks (the generators of
-tests/geometry/test_inserts.py) at several mesh sizes: the best wall time over repeats of
-``design_part_insert`` (imprints of both fingers, the shaped inserts, contact patches,
-epsilon bracket and holding check) and its parts. Target on a 2-core machine: <= 2 s per
-part up to 20k faces. Prints JSON.
+tests/geometry/test_inserts.py) at several mesh sizes, and the real spur gear of
+tests/data/real gripped across its teeth: the best wall time over repeats of
+``design_part_insert`` (imprints of both fingers, the shaped surfaces, contact patches,
+epsilon bracket and holding check), of its imprints alone, and of building the two
+inserts' watertight solids for their STL files (done only for the inserts a plan keeps).
+Target on a 2-core machine: <= 2 s per part up to 20k faces. Prints JSON.
 
     python experiments/bench_inserts.py [repeats]
 """
@@ -21,6 +23,16 @@ from machine import machine
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from tests.geometry.test_inserts import _insert, ball, bevel_gear, block, cone  # noqa: E402
+
+REAL_GEAR = Path(__file__).resolve().parents[1] / "tests/data/real/o2ac_gear_mbga30.stl"
+
+
+def real_gear():
+    """The real spur gear lying on its face (axis along z), and the height to grip it at."""
+    mesh = trimesh.load_mesh(REAL_GEAR)
+    mesh.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [0, 1, 0]))
+    mesh.apply_translation(-mesh.bounds.mean(axis=0) + [0.0, 0.0, mesh.extents[2] / 2])
+    return mesh, float(mesh.extents[2] / 2), 7.85
 
 
 def sized(kind: str, faces: int):
@@ -52,33 +64,44 @@ def sized(kind: str, faces: int):
     return mesh, height, 2.7
 
 
+def _row(kind, mesh, height, density, repeats):
+    best, best_imprints, best_solids, result = np.inf, np.inf, np.inf, None
+    for _ in range(repeats):
+        start = time.perf_counter()
+        result, *_ = _insert(mesh, height, density=density)
+        best = min(best, time.perf_counter() - start)
+        if result.imprints is not None:
+            best_imprints = min(best_imprints, result.imprints.seconds)
+        if result.inserts:
+            start = time.perf_counter()
+            for shaped in result.inserts:
+                shaped.mesh  # noqa: B018 (builds the solid)
+            best_solids = min(best_solids, time.perf_counter() - start)
+    return {
+        "part": kind,
+        "faces": len(mesh.faces),
+        "seconds_best": round(best, 3),
+        "imprints_seconds_best": round(best_imprints, 3) if np.isfinite(best_imprints) else None,
+        "stl_solids_seconds_best": round(best_solids, 3) if np.isfinite(best_solids) else None,
+        "ok": result.ok,
+        "reason": result.reason,
+        "holds": bool(result.quality.holds) if result.quality else False,
+        "contact_area": [round(float(a), 1) for a in result.contact_area],
+        "insert_faces": [len(s.mesh.faces) for s in result.inserts],
+    }
+
+
 def main(repeats: int = 3) -> None:
     rows = []
-    for kind in ("cone", "ball", "gear", "block"):
-        for target in (1_000, 5_000, 20_000):
-            mesh, height, density = sized(kind, target)
-            best, result = np.inf, None
-            for _ in range(repeats):
-                start = time.perf_counter()
-                result, *_ = _insert(mesh, height, density=density)
-                best = min(best, time.perf_counter() - start)
-            rows.append(
-                {
-                    "part": kind,
-                    "faces": len(mesh.faces),
-                    "seconds_best": round(best, 3),
-                    "ok": result.ok,
-                    "reason": result.reason,
-                    "holds": bool(result.quality.holds) if result.quality else False,
-                    "contact_area": [round(float(a), 1) for a in result.contact_area],
-                    "imprint_seconds": round(
-                        sum(i.seconds for i in result.imprints.imprints), 3
-                    )
-                    if result.imprints
-                    else None,
-                }
-            )
-            print(json.dumps(rows[-1]), file=sys.stderr)
+    cases = [
+        (kind, sized(kind, n))
+        for kind in ("cone", "ball", "gear", "block")
+        for n in (1_000, 5_000, 20_000)
+    ]
+    cases.append(("real gear (o2ac_gear_mbga30)", real_gear()))
+    for kind, (mesh, height, density) in cases:
+        rows.append(_row(kind, mesh, height, density, repeats))
+        print(json.dumps(rows[-1]), file=sys.stderr)
     worst = max(r["seconds_best"] for r in rows if r["faces"] <= 21_000)
     print(
         json.dumps(

@@ -302,14 +302,12 @@ def design_part_insert(
         return fail(designed)
     shaped, patches = [], []
     for k in range(2):
-        solid = ig.shape_insert(spec, holes, [designed.imprints[k].solid])
+        solid = ig.shape_insert(spec, holes, [designed.imprints[k]])
         if isinstance(solid, str):
             return fail(f"the {FINGERS[k]} insert: {solid}")
         shaped.append(solid)
         patches.append(
-            ig.contact_patch(
-                solid.mesh, designed.imprints[k].part, spec, settings.contact_tolerance
-            )
+            ig.contact_patch(solid, designed.imprints[k], spec, settings.contact_tolerance)
         )
     part = _replace(base, grasp=designed.grasp, imprints=designed)
     quality = _rate(patches, designed.grasp, part, gripper, settings)
@@ -408,29 +406,28 @@ def configuration_frames(kit, right_modules) -> ig.InsertFrames:
 # -- sharing inserts ------------------------------------------------------------------------
 
 
+KILL_EPS = 1e-6
+"""A contact is lost on a shared insert where another part's surface lies this much lower, mm."""
+
+
 def _kills(parts: list, tolerance: float) -> dict:
-    """``kills[i, j]``: (2,) bool masks of part j's contact samples part i's imprints remove."""
-    meshes = {}
-    for i, p in enumerate(parts):
-        meshes[i] = [ig.to_trimesh(p.imprints.imprints[k].solid) for k in range(2)]
+    """``kills[i, j]``: (2,) bool masks of part j's contacts that part i's imprints remove.
+
+    All imprints of a finger lie on one raster, and the shared insert is the lowest of its
+    parts' surfaces: part i takes a contact of part j away where its own surface lies
+    below j's at that node.
+    """
     out = {}
     for j, q in enumerate(parts):
-        probes = [patch.points + tolerance * patch.normals for patch in q.patches]
-        for i in range(len(parts)):
+        for i, p in enumerate(parts):
             if i == j:
                 continue
             masks = []
             for k in range(2):
-                mesh = meshes[i][k]
-                if not len(mesh.faces) or not len(probes[k]):
-                    masks.append(np.zeros(len(probes[k]), dtype=bool))
-                    continue
-                lo, hi = mesh.bounds
-                near = np.all((probes[k] >= lo) & (probes[k] <= hi), axis=1)
-                mask = np.zeros(len(probes[k]), dtype=bool)
-                if near.any():
-                    mask[near] = ig.inside(mesh, probes[k][near])
-                masks.append(mask)
+                nodes = q.patches[k].nodes
+                own = q.imprints.imprints[k].surface.ravel()[nodes]
+                other = p.imprints.imprints[k].surface.ravel()[nodes]
+                masks.append(other < own - KILL_EPS)
             out[i, j] = masks
     return out
 
@@ -459,7 +456,7 @@ class _Sharing:
             if kept < max(KEEP_FRACTION * patch.area, MIN_CONTACT_AREA):
                 ok = False
                 break
-            patches.append(_subset(patch, ~lost))
+            patches.append(patch.subset(~lost))
         if ok and killers:
             ok = not isinstance(_rate(patches, part.grasp, part, self.gripper, self.settings), str)
         self.cache[key] = ok
@@ -467,19 +464,6 @@ class _Sharing:
 
     def fits(self, group: frozenset) -> bool:
         return all(self.keeps(j, group) for j in group)
-
-
-def _subset(patch: ig.ContactPatch, mask) -> ig.ContactPatch:
-    return ig.ContactPatch(
-        patch.points[mask],
-        patch.normals[mask],
-        patch.areas[mask],
-        patch.gaps[mask],
-        patch.candidates,
-        patch.candidate_normals,
-        patch.candidate_areas,
-        patch.in_contact,
-    )
 
 
 def fewest_groups(n: int, fits, max_nodes: int = MAX_SEARCH_NODES) -> tuple[list, bool]:
@@ -831,7 +815,7 @@ def _cut_group(group, solo, spec, holes, gripper, settings):
         return list(part.inserts), {group[0]: (list(part.patches), part.quality)}
     shaped = []
     for k in range(2):
-        solid = ig.shape_insert(spec, holes, [solo[j].imprints.imprints[k].solid for j in group])
+        solid = ig.shape_insert(spec, holes, [solo[j].imprints.imprints[k] for j in group])
         if isinstance(solid, str):
             return solid, {j: f"the shared insert: {solid}" for j in group}
         shaped.append(solid)
@@ -839,9 +823,7 @@ def _cut_group(group, solo, spec, holes, gripper, settings):
     for j in group:
         part = solo[j]
         patches = [
-            ig.contact_patch(
-                shaped[k].mesh, part.imprints.imprints[k].part, spec, settings.contact_tolerance
-            )
+            ig.contact_patch(shaped[k], part.imprints.imprints[k], spec, settings.contact_tolerance)
             for k in range(2)
         ]
         quality = _rate(patches, part.grasp, part, gripper, settings)
@@ -1065,10 +1047,6 @@ def _check_motion(
     vertices = trimesh.transform_points(part_mesh.vertices, gripper_to_insert @ part_to_gripper)
     placed = trimesh.Trimesh(vertices, part_mesh.faces, process=False)
     lo, hi = local.bounds
-    # Surface samples of both solids: a sample of one inside the other deeper than the
-    # contact tolerance is a collision; touching within it is not.
-    points, _normals, _areas = ig.surface_samples(placed, lo - 1.0, hi + 1.0, edge=edge)
-    ins_points, _n, _a = ig.surface_samples(local, lo - 1.0, hi + 1.0, edge=edge)
     closing = np.array([0.0, 0.0, 1.0])  # opening the jaws moves the part along +z_I
     descent = insert_to_gripper[:3, :3].T @ np.array([0.0, 0.0, 1.0])
     reach = float(np.linalg.norm(hi - lo)) + float(np.ptp(vertices, axis=0).max())
@@ -1077,14 +1055,20 @@ def _check_motion(
         ("closing", np.outer(np.linspace(0, pre - jaw, samples), closing)),
         ("descent", (pre - jaw) * closing + np.outer(np.linspace(0, reach, 3 * samples), descent)),
     ]
+    offsets = np.vstack([o for _phase, o in phases])
+    # Surface samples of both solids (seeded, by area, with the vertices): a sample of one
+    # inside the other deeper than the contact tolerance is a collision; touching is not.
+    # Only the part's faces that some offset brings near the insert are sampled.
+    near_lo, near_hi = lo - 1.0 - offsets.max(axis=0), hi + 1.0 - offsets.min(axis=0)
+    points = _samples(placed, near_lo, near_hi, edge)
+    ins_points = _samples(local, lo - 1.0, hi + 1.0, edge)
     p_lo, p_hi = placed.bounds
-    for phase, offsets in phases:
-        for offset in offsets:
-            if _enters(local, points + offset, lo, hi, tolerance) or _enters(
-                placed, ins_points - offset, p_lo, p_hi, tolerance
-            ):
-                problems.append(f"{where}: {name} enters the insert {phase}")
-                break
+    for phase, phase_offsets in phases:
+        hits = _entered(local, points, phase_offsets, lo, hi, tolerance) | _entered(
+            placed, ins_points, -phase_offsets, p_lo, p_hi, tolerance
+        )
+        if hits:
+            problems.append(f"{where}: {name} enters the insert {phase}")
     # The stored contacts lie on both surfaces.
     for contact in served.get("contacts", []):
         point = trimesh.transform_points(
@@ -1097,11 +1081,28 @@ def _check_motion(
     return problems
 
 
-def _enters(solid: trimesh.Trimesh, points, lo, hi, tolerance: float) -> bool:
-    """Whether any point lies inside a solid deeper than the tolerance."""
-    near = np.all((points > lo) & (points < hi), axis=1)
+MAX_CHECK_SAMPLES = 20_000
+"""Most surface samples the re-check draws from one solid."""
+
+
+def _samples(mesh: trimesh.Trimesh, lo, hi, edge: float) -> np.ndarray:
+    """Seeded area-weighted samples (one per ``edge^2``) and vertices of faces in a box."""
+    triangles = mesh.triangles
+    keep = np.all((triangles.max(axis=1) >= lo) & (triangles.min(axis=1) <= hi), axis=1)
+    if not keep.any():
+        return np.zeros((0, 3))
+    sub = mesh.submesh([np.flatnonzero(keep)], append=True)
+    count = int(min(MAX_CHECK_SAMPLES, max(1, np.ceil(sub.area / edge**2))))
+    points, _faces = trimesh.sample.sample_surface(sub, count, seed=0)
+    return np.vstack([points, sub.vertices])
+
+
+def _entered(solid: trimesh.Trimesh, points, offsets, lo, hi, tolerance: float) -> bool:
+    """Whether any point moved by any offset lies inside a solid deeper than the tolerance."""
+    moved = (points[None, :, :] + offsets[:, None, :]).reshape(-1, 3)
+    near = np.all((moved > lo) & (moved < hi), axis=1)
     if not near.any():
         return False
-    candidates = points[near]
+    candidates = moved[near]
     deep = candidates[ig.inside(solid, candidates)]
     return bool(len(deep) and np.any(ig.surface_distance(solid, deep) > tolerance))

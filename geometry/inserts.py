@@ -1,7 +1,7 @@
-"""Fingertip inserts shaped to the parts they grip: imprints, solids and contacts (manifold3d).
+"""Fingertip inserts shaped to the parts they grip: imprints, solids and contacts.
 
 An insert is the blank a kit's fingertip declares (:class:`~fingerplan.model.InsertSpec`)
-minus the **imprint** of every part it serves. Everything here is in mm.
+cut down to the **imprint** of every part it serves. Everything here is in mm.
 
 **Frames.** The insert frame I of a finger has its origin at the pad centre on the pad face
 (the blank's mounting face), ``z_I`` along the pad's outward normal (towards the part),
@@ -18,29 +18,32 @@ stroke), so the open inserts stand where the open pads' fingertips stood, which 
 has proven clear of the descent. The depth ``d`` is the most the wall, the other finger and
 the keep-outs allow (see :func:`insert_grasp` and :func:`design_imprints`).
 
-**The imprint** of a part on one finger is the part swept along the closing motion, from
-the pre-grasp opening to the grasp, grown by the printing clearance ``c`` and set back by
-``c`` along the closing direction: in I, ``P (+) K`` with the convex kernel
-``K = hull(B + h z_I, B + (h + s) z_I)``, ``B`` a ball of radius ``c`` (an icosahedron with
-in-radius ``c`` and a vertex at ``-h z_I``, so ``K`` touches the origin), ``s`` the jaw
-travel. Equivalently: the part's imprint grown by ``c`` everywhere, and the jaws close
-``c`` further, until the insert meets the part. Where the part's surface faces the insert
-squarely the insert's surface is the part's own (the gap is 0); it opens to ``c`` where the
-surface runs along the closing direction, ``c (1 - cos theta)`` for a surface tilted by
-``theta`` from square-on (a ball would give exactly this). So the contact surface is the
-un-grown imprint on the closing side, and the sides the part slides past keep the full
-clearance. Where the open inserts would still meet the part during the descent, the part's
-descent at the pre-grasp opening is swept too (``hull(B, B + L e)``, ``e`` the descent
-direction, no set-back).
+**The shaped surface is a height field along the jaw axis.** The jaws close and open along
+``z_I``, so whatever of the blank lies above the part's lowest point in a column
+(``x_I, y_I``) would meet the part while closing from the pre-grasp opening (or keep it
+from leaving when the jaws open): the insert is the blank below a surface ``z_I = H(x, y)``,
+and the imprint is all above it (the closing sweep of the part within the blank). ``H`` is
+held at the nodes of a raster over the blank's face (:data:`RASTER_STEP`) and is linear on
+the raster's triangles (:mod:`fingerplan.geometry.heightfield`); the STL is exactly that
+surface over the blank, the holes drilled by manifold3d.
 
-**Minkowski sums.** manifold3d's own ``minkowski_sum`` is exact but slow for non-convex
-parts (a hull per face pair, then a union). The imprint is built from the same pieces with
-fewer of them: the part is cut to the region that can reach the blank, split into
-connected pieces and, while a piece is not convex, halved by planes (exact: the sum
-distributes over the union). A convex piece's sum is the hull of the vertex sums; a
-non-convex one's is the piece itself with ``hull(f (+) K)`` for every face ``f`` whose
-piece reaches the blank (``0`` is in ``K``, so nothing else is needed). manifold3d unites
-the pieces (``batch_boolean``) and subtracts them from the blank.
+**The imprint** of a part on one finger: at every node, the lowest point of the part above
+it (a depth map), grown by the printing clearance ``c`` with a ball and set back by ``c``
+along the closing (:func:`~fingerplan.geometry.heightfield.ball_erosion`): where the part
+faces the insert squarely the surface is the part's own (the gap is 0), a face tilted by
+``theta`` keeps ``c (1 - cos theta)`` to it, and the sides it slides past keep ``c``.
+Where the open inserts would still meet the part during the descent, the part's descent at
+the pre-grasp opening is swept over the raster's cells and grown by ``c``. Then the surface
+is lowered wherever the part's exact shape between the nodes dips below it (its vertices
+and the crossings of its non-convex and silhouette edges with the raster's lines, which is
+where a piecewise-linear surface can first meet it), so it lies below the part everywhere
+over the blank: at the grasp, and all the way out along ``+z_I`` while the jaws open.
+
+**Seating.** Square-on the imprint fits the part; on faces inclined to the closing (a
+cone's socket) the grown imprint leaves a gap that the jaws would close. The surface is
+raised by nearly the least vertical gap left between it and the part (the part closes that
+much further into it), away from sharp tips (a cone's apex), which get a spherical relief
+instead, and lowered again wherever that meets the part.
 """
 
 from __future__ import annotations
@@ -54,11 +57,12 @@ import manifold3d as m3
 import numpy as np
 import trimesh
 
+from fingerplan.geometry import heightfield as hf
 from fingerplan.model import Fingertip, InsertSpec
 from fingerplan.model.rotations import ROTATIONS
 
 __all__ = [
-    "MIN_CLEARANCE",
+    "RASTER_STEP",
     "GAP_BETWEEN_INSERTS",
     "InsertFrames",
     "InsertGrasp",
@@ -67,6 +71,8 @@ __all__ = [
     "ShapedInsert",
     "insert_frames",
     "insert_grasp",
+    "insert_raster",
+    "imprint",
     "design_imprints",
     "shape_insert",
     "contact_patch",
@@ -77,26 +83,38 @@ __all__ = [
     "inside",
 ]
 
-MIN_CLEARANCE = 0.01
-"""Smallest clearance the kernel is built with, mm: a zero clearance gives flat hulls."""
+RASTER_STEP = 0.1
+"""Spacing of the raster the shaped surface is held on, mm."""
+
+MAX_RASTER_CELLS = 480
+"""Most raster cells along a side of the blank (a larger blank gets a coarser raster)."""
 
 GAP_BETWEEN_INSERTS = 0.5
 """Least gap between the two inserts' outer faces at the grasp, mm."""
 
-SPLIT_DEPTH = 5
-"""How often a non-convex piece of a part is halved before its faces are summed one by one."""
+TIP_RELIEF = 1.0
+"""Radius round a sharp tip that is relieved rather than seated on, mm."""
 
-MIN_SPLIT_FACES = 48
-"""A non-convex piece with fewer faces is summed face by face without halving."""
+SEAT_SHARE = 0.95
+"""Share of the least vertical gap the surface is raised by to seat the part."""
 
-CONVEX_RTOL = 1e-7
-"""A piece is convex when its hull's volume exceeds its own by at most this fraction."""
+SEAT_MARGIN = 1e-4
+"""And this much less, mm."""
 
-SAMPLE_EDGE = 0.5
-"""Longest triangle edge when the part's surface is sampled for contacts, mm."""
+SURFACE_MARGIN = 1e-5
+"""The shaped surface lies this far below the part, mm: more than an STL file's float32
+rounding of its coordinates."""
 
-DESCENT_MARGIN = 1.0
-"""The descent sweep starts this far beyond the blank, mm."""
+MIN_FLOOR = 0.05
+"""Least material under the shaped surface even where the kit asks for no wall, mm."""
+
+MIN_COSINE = 0.1
+"""A contact point stands for at most its node's area over this cosine."""
+
+MAX_VERTICAL_GAP = 5.0
+"""Points farther than this above the shaped surface (vertically) are not asked, mm: their
+distance to it exceeds any contact tolerance on all but near-vertical faces, which keep the
+clearance and do not touch."""
 
 _EZ = np.array([0.0, 0.0, 1.0])
 
@@ -300,135 +318,7 @@ def insert_grasp(
     return InsertGrasp(float(jaw), float(pre), float(depth), float(pre - jaw), poses, descent)
 
 
-# -- kernels --------------------------------------------------------------------------------
-
-
-def _ball(clearance: float) -> np.ndarray:
-    """Vertices of an icosahedron with in-radius ``clearance`` and a vertex at -z, (12, 3)."""
-    ico = trimesh.creation.icosahedron()
-    vertices = ico.vertices / np.linalg.norm(ico.vertices[0])
-    # Turn vertex 0 onto -z.
-    v0 = vertices[0]
-    target = -_EZ
-    axis = np.cross(v0, target)
-    if np.linalg.norm(axis) < 1e-12:
-        rotation = np.eye(3) if v0 @ target > 0 else np.diag([1.0, -1, -1])
-    else:
-        angle = math.acos(float(np.clip(v0 @ target, -1, 1)))
-        rotation = trimesh.transformations.rotation_matrix(angle, axis)[:3, :3]
-    vertices = vertices @ rotation.T
-    inradius = np.min(
-        np.abs(np.einsum("ij,ij->i", ico.face_normals @ rotation.T, vertices[ico.faces[:, 0]]))
-    )
-    return vertices * (clearance / inradius)
-
-
-def closing_kernel(clearance: float, travel: float) -> np.ndarray:
-    """Vertices of ``K = hull(B + h z, B + (h + travel) z)`` in I (see the module docstring)."""
-    ball = _ball(max(clearance, MIN_CLEARANCE))
-    h = -ball[:, 2].min()
-    return np.vstack([ball + h * _EZ, ball + (h + travel) * _EZ])
-
-
-def descent_kernel(clearance: float, direction, length: float) -> np.ndarray:
-    """Vertices of ``hull(B, B + length e)``: the descent swept, grown, not set back."""
-    ball = _ball(max(clearance, MIN_CLEARANCE))
-    return np.vstack([ball, ball + length * np.asarray(direction, dtype=float)])
-
-
-# -- Minkowski sums by pieces ---------------------------------------------------------------
-
-
-def _convex(solid: m3.Manifold) -> bool:
-    volume = solid.volume()
-    return solid.hull().volume() - volume <= CONVEX_RTOL * max(volume, 1e-12)
-
-
-def _leaves(solid: m3.Manifold, depth: int) -> list:
-    """Split a solid into pieces that are convex or cannot usefully be halved again."""
-    out = []
-    for piece in solid.decompose():
-        if piece.is_empty():
-            continue
-        if _convex(piece):
-            out.append((piece, True))
-        elif depth == 0 or piece.num_tri() < MIN_SPLIT_FACES:
-            out.append((piece, False))
-        else:
-            box = np.asarray(piece.bounding_box(), dtype=float)
-            lo, hi = box[:3], box[3:]
-            axis = int(np.argmax(hi - lo))
-            normal = np.zeros(3)
-            normal[axis] = 1.0
-            first, second = piece.split_by_plane(normal, float((lo[axis] + hi[axis]) / 2))
-            out += _leaves(first, depth - 1) + _leaves(second, depth - 1)
-    return out
-
-
-def _boxes_meet(lo, hi, box_lo, box_hi) -> np.ndarray:
-    return np.all((lo <= box_hi) & (hi >= box_lo), axis=-1)
-
-
-def minkowski_pieces(solid: m3.Manifold, kernel: np.ndarray, box_lo, box_hi) -> list:
-    """Return convex and non-convex pieces whose union is ``solid (+) hull(kernel)`` near a box.
-
-    Parameters
-    ----------
-    solid : manifold3d.Manifold
-        Already cut to the region that can reach the box.
-    kernel : (k, 3) float
-        Vertices of a convex kernel containing the origin, mm.
-    box_lo, box_hi : (3,) float
-        Only what reaches this box matters.
-
-    Returns
-    -------
-    list of manifold3d.Manifold
-    """
-    k_lo, k_hi = kernel.min(axis=0), kernel.max(axis=0)
-    pieces = []
-    for leaf, convex in _leaves(solid, SPLIT_DEPTH):
-        vertices = np.asarray(leaf.to_mesh64().vert_properties, dtype=float)[:, :3]
-        if convex:
-            points = (vertices[:, None, :] + kernel[None, :, :]).reshape(-1, 3)
-            pieces.append(m3.Manifold.hull_points(points))
-            continue
-        pieces.append(leaf)
-        mesh = leaf.to_mesh64()
-        triangles = vertices[np.asarray(mesh.tri_verts, dtype=np.int64)]
-        reach = _boxes_meet(
-            triangles.min(axis=1) + k_lo, triangles.max(axis=1) + k_hi, box_lo, box_hi
-        )
-        for triangle in triangles[reach]:
-            points = (triangle[:, None, :] + kernel[None, :, :]).reshape(-1, 3)
-            pieces.append(m3.Manifold.hull_points(points))
-    return pieces
-
-
-def _cut(solid: m3.Manifold, lo, hi) -> m3.Manifold:
-    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
-    return solid ^ m3.Manifold.cube(list(hi - lo)).translate(list(lo))
-
-
-# -- imprints -------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True, eq=False, slots=True)
-class Imprint:
-    """What one part takes out of one finger's blank.
-
-    Attributes
-    ----------
-    solid : manifold3d.Manifold
-        The imprint cut to the blank (plus a hair), in I.
-    part : trimesh.Trimesh
-        The part at the grasp, in I.
-    seconds : float
-    """
-
-    solid: m3.Manifold
-    part: trimesh.Trimesh
-    seconds: float
+# -- the raster and the imprint -------------------------------------------------------------
 
 
 def blank_box(spec: InsertSpec) -> tuple[np.ndarray, np.ndarray]:
@@ -437,13 +327,162 @@ def blank_box(spec: InsertSpec) -> tuple[np.ndarray, np.ndarray]:
     return np.array([-a / 2, -b / 2, 0.0]), np.array([a / 2, b / 2, t])
 
 
+def insert_raster(spec: InsertSpec, step: float = RASTER_STEP) -> hf.Raster:
+    """Return the raster over the blank's face on which every insert of ``spec`` is shaped."""
+    lo, hi = blank_box(spec)
+    return hf.raster(lo, hi, step, MAX_RASTER_CELLS)
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class Imprint:
+    """What one part takes out of one finger's blank: the insert surface it alone leaves.
+
+    Attributes
+    ----------
+    surface : (ny + 1, nx + 1) float
+        The insert's surface over the raster, ``z_I`` in mm (the blank's face where the part
+        takes nothing); it lies below the part everywhere over the blank.
+    part : trimesh.Trimesh
+        The part at the grasp, in I.
+    depth : (ny + 1, nx + 1) float
+        The part's lowest point above each node, mm (``inf`` where it is not above it).
+    face : (ny + 1, nx + 1) int
+        The part's face there (-1 where ``depth`` is ``inf``).
+    seat : float
+        How far the surface was raised to seat the part, mm.
+    tips : (k, 3) float
+        The part's sharp tips in the blank that were relieved, in I.
+    seconds : float
+    """
+
+    surface: np.ndarray
+    part: trimesh.Trimesh
+    depth: np.ndarray
+    face: np.ndarray
+    seat: float
+    tips: np.ndarray
+    seconds: float
+
+
+def _sharp_vertices(part: trimesh.Trimesh, lo, hi) -> np.ndarray:
+    """Vertices inside a box where the surface turns by more than 60 degrees (tips)."""
+    vertices = part.vertices
+    near = np.all((vertices >= lo) & (vertices <= hi), axis=1)
+    if not near.any():
+        return np.zeros(0, dtype=np.int64)
+    corners = part.faces.ravel()
+    dots = np.einsum(
+        "ij,ij->i", np.repeat(part.face_normals, 3, axis=0), part.vertex_normals[corners]
+    )
+    least = np.full(len(vertices), np.inf)
+    np.minimum.at(least, corners, dots)
+    return np.flatnonzero(near & (least < 0.5))
+
+
+def _descent_cap(part, points, depth, grid, spec, travel, direction) -> np.ndarray | None:
+    """Upper bound of the surface from the part's descent at the pre-grasp opening.
+
+    The part at the pre-grasp opening (``travel`` along ``+z_I``) comes along
+    ``direction`` (an axis of I); every cell it passes over gets the least height of the
+    part's points over the cells downstream of it, less the clearance (and its
+    neighbours within the clearance the same). Each node is then kept at or below the
+    cells around it: the surface lies below the swept part grown by the clearance.
+    Returns None when the part at the pre-grasp opening stays above the blank.
+    """
+    clearance = spec.clearance
+    if float(part.vertices[:, 2].min()) + travel >= spec.thickness + clearance:
+        return None
+    direction = np.asarray(direction, dtype=float)
+    axis = int(np.argmax(np.abs(direction[:2])))
+    sign = 1 if direction[axis] > 0 else -1
+    hx, hy = grid.step
+    step = (hx, hy)[axis]
+    # A raster aligned with the blank's, long enough downstream to hold the whole part.
+    lo, hi = blank_box(spec)
+    extent = part.bounds
+    pad = int(math.ceil(clearance / min(hx, hy))) + 1
+    lo_n = [-pad, -pad]
+    hi_n = [len(grid.xs) - 1 + pad, len(grid.ys) - 1 + pad]
+    if sign > 0:
+        far = (extent[1, axis] - hi[axis]) / step
+        hi_n[axis] += max(0, int(math.ceil(far)))
+    else:
+        far = (lo[axis] - extent[0, axis]) / step
+        lo_n[axis] -= max(0, int(math.ceil(far)))
+    wide = hf.Raster(
+        grid.xs[0] + hx * np.arange(lo_n[0], hi_n[0] + 1),
+        grid.ys[0] + hy * np.arange(lo_n[1], hi_n[1] + 1),
+    )
+    wide_depth, _face = hf.depth_map(part.vertices, part.faces, wide)
+    cells = hf.cell_minimum(wide_depth, wide, hf.lower_points(part, wide, diagonals=False))
+    cells = cells + travel
+    # Downstream minimum along the descent (cells index [j, i]: axis 0 is y).
+    along = 1 if axis == 0 else 0
+    if sign > 0:
+        cells = np.flip(np.minimum.accumulate(np.flip(cells, along), axis=along), along)
+    else:
+        cells = np.minimum.accumulate(cells, axis=along)
+    k = int(math.ceil(clearance / min(hx, hy)))
+    if k:
+        padded = np.pad(cells, k, constant_values=np.inf)
+        grown = cells.copy()
+        for dj in range(-k, k + 1):
+            for di in range(-k, k + 1):
+                np.minimum(
+                    grown,
+                    padded[k + dj : k + dj + cells.shape[0], k + di : k + di + cells.shape[1]],
+                    out=grown,
+                )
+        cells = grown
+    cells = cells - clearance
+    # Back on the blank's raster: each node below the (up to four) cells around it.
+    j0, i0 = -lo_n[1], -lo_n[0]
+    ny, nx = grid.shape
+    sub = cells[j0 - 1 : j0 + ny, i0 - 1 : i0 + nx]
+    return np.minimum(
+        np.minimum(sub[:-1, :-1], sub[:-1, 1:]), np.minimum(sub[1:, :-1], sub[1:, 1:])
+    )
+
+
+def part_maps(part: trimesh.Trimesh, grid: hf.Raster) -> tuple:
+    """Return a part's depth map, its faces there and its :func:`~.heightfield.lower_points`."""
+    depth, face = hf.depth_map(part.vertices, part.faces, grid)
+    return depth, face, hf.lower_points(part, grid)
+
+
+def _shifted(part: trimesh.Trimesh, maps: tuple, shift: float) -> tuple:
+    """Return the part and its maps moved by ``shift`` along ``z_I``."""
+    moved = trimesh.Trimesh(part.vertices + [0.0, 0.0, shift], part.faces, process=False)
+    depth, face, points = maps
+    return moved, (depth + shift, face, points + [0.0, 0.0, shift])
+
+
+def _around(grid: hf.Raster, point, radius: float):
+    """Return the nodes within ``radius`` of a point in x and y (a window), squared distances."""
+    i0 = int(np.searchsorted(grid.xs, point[0] - radius))
+    i1 = int(np.searchsorted(grid.xs, point[0] + radius, side="right"))
+    j0 = int(np.searchsorted(grid.ys, point[1] - radius))
+    j1 = int(np.searchsorted(grid.ys, point[1] + radius, side="right"))
+    window = (slice(j0, j1), slice(i0, i1))
+    dx = grid.xs[i0:i1] - point[0]
+    dy = grid.ys[j0:j1] - point[1]
+    return window, dy[:, None] ** 2 + dx[None, :] ** 2
+
+
 def imprint(
     part_in_insert: trimesh.Trimesh,
     spec: InsertSpec,
     travel: float,
     descent=None,
+    grid: hf.Raster | None = None,
+    maps: tuple | None = None,
 ) -> Imprint:
-    """Return the imprint of a part at its grasp on one finger's blank.
+    """Return the insert surface one part leaves on one finger's blank at its grasp.
+
+    The surface (module docstring) is the blank's face cut down to the part's closing
+    sweep grown by the clearance and set back by it, the descent at the pre-grasp opening
+    swept and grown, the part seated into it and its sharp tips relieved; then lowered
+    wherever the part's exact shape between the nodes lies below it.
 
     Parameters
     ----------
@@ -454,162 +493,79 @@ def imprint(
         Jaw travel from the pre-grasp opening to the grasp, mm.
     descent : (3,) float, optional
         The part's direction of motion relative to the insert while the gripper descends,
-        in I; the descent at the pre-grasp opening is swept too when given.
+        in I (an axis of I); the descent at the pre-grasp opening is swept when given.
+    grid : Raster, optional
+        By default :func:`insert_raster`.
+    maps : tuple, optional
+        The part's :func:`part_maps` on ``grid``, if already known.
 
     Returns
     -------
     Imprint
-
-    Raises
-    ------
-    ValueError
-        If manifold3d refuses the part's mesh.
     """
     start = time.perf_counter()
+    grid = grid or insert_raster(spec)
     lo, hi = blank_box(spec)
-    eps = 1e-3
-    part = to_manifold(part_in_insert.vertices, part_in_insert.faces)
-    kernel = closing_kernel(spec.clearance, travel)
-    reach = np.abs(kernel[:, :2]).max() + eps
-    big = 1e4
-    # Only what lies below the blank's outer face (the sweep moves the part outwards) and
-    # within the kernel's reach of its sides can end up inside the blank.
-    region = _cut(
-        part, [lo[0] - reach, lo[1] - reach, -big], [hi[0] + reach, hi[1] + reach, hi[2] + eps]
-    )
-    pieces = []
-    if not region.is_empty():
-        pieces += minkowski_pieces(region, kernel, lo - eps, hi + eps)
+    part = part_in_insert
+    depth, face, points = maps if maps is not None else part_maps(part, grid)
+    surface = np.minimum(hf.ball_erosion(depth, grid, spec.clearance), spec.thickness)
     if descent is not None:
-        direction = np.asarray(descent, dtype=float)
-        start_part = part.translate(list(travel * _EZ))
-        r = np.abs(_ball(max(spec.clearance, MIN_CLEARANCE))).max() + eps
-        # The part comes along +direction (an axis of I); all of it that lies before the
-        # blank along that axis sweeps through.
-        box_lo = lo - r + np.where(direction > 0.5, -big, 0.0)
-        box_hi = hi + r + np.where(direction < -0.5, big, 0.0)
-        coming = _cut(start_part, box_lo, box_hi)
-        if not coming.is_empty():
-            extent = np.asarray(coming.bounding_box(), dtype=float)
-            far = max(float(lo @ direction), float(hi @ direction))
-            near = min(float(extent[:3] @ direction), float(extent[3:] @ direction))
-            length = max(far - near, 0.0) + 2 * r
-            kernel_d = descent_kernel(spec.clearance, direction, length)
-            pieces += minkowski_pieces(coming, kernel_d, lo - eps, hi + eps)
-    if pieces:
-        solid = _cut(m3.Manifold.batch_boolean(pieces, m3.OpType.Add), lo - 2 * eps, hi + 2 * eps)
-    else:
-        solid = m3.Manifold()
-    solid.num_tri()  # evaluate here, so that the time is the imprint's
-    return Imprint(solid, part_in_insert, time.perf_counter() - start)
+        cap = _descent_cap(part, points, depth, grid, spec, travel, descent)
+        if cap is not None:
+            surface = np.minimum(surface, cap)
+    margin = SURFACE_MARGIN
+    surface = hf.lower_to(np.minimum(surface, depth - margin), grid, points, margin)
+    # Seat the part: raise the surface by the least vertical gap left, away from sharp tips.
+    tip_index = _sharp_vertices(part, lo - spec.clearance, hi + spec.clearance)
+    tips = part.vertices[tip_index]
+    shadow = np.isfinite(depth) & (depth < spec.thickness)
+    for tip in tips:  # nodes whose point of the part lies near a tip do not seat it
+        window, rho2 = _around(grid, tip, TIP_RELIEF)
+        near = rho2 + (np.where(shadow[window], depth[window], np.inf) - tip[2]) ** 2
+        shadow[window] &= near > TIP_RELIEF**2
+    seat = 0.0
+    if shadow.any():
+        gap = float(np.min((depth - surface)[shadow]))
+        seat = max(0.0, SEAT_SHARE * gap - SEAT_MARGIN)
+    if seat > 0:
+        raised = np.minimum(surface + seat, spec.thickness)
+        radius = max(TIP_RELIEF, seat + spec.clearance) + 0.05
+        for tip in tips:  # a spherical relief round each tip
+            window, rho2 = _around(grid, tip, radius)
+            cap = tip[2] - np.sqrt(np.clip(radius**2 - rho2, 0.0, None))
+            raised[window] = np.where(
+                rho2 < radius**2, np.minimum(raised[window], cap), raised[window]
+            )
+        surface = hf.lower_to(np.minimum(raised, depth - margin), grid, points, margin)
+    surface.setflags(write=False)
+    return Imprint(surface, part, depth, face, seat, tips, time.perf_counter() - start)
 
 
-TIP_RELIEF = 1.0
-"""Radius round a sharp tip that is relieved rather than seated on, mm."""
+def forbidden_levels(spec: InsertSpec, holes: np.ndarray, grid: hf.Raster) -> np.ndarray:
+    """Return the least height the surface may have at each node, mm.
 
-SEAT_MIN_FACING = 0.2
-"""Samples whose normal is within this cosine of square to the closing seat the part."""
-
-
-def _sharp_vertices(part: trimesh.Trimesh, lo, hi) -> np.ndarray:
-    """Vertices inside a box where the surface turns by more than 60 degrees (tips)."""
-    near = np.flatnonzero(np.all((part.vertices >= lo) & (part.vertices <= hi), axis=1))
-    if not len(near):
-        return near
-    sharp = []
-    normals = part.face_normals
-    for v in near:
-        faces = part.vertex_faces[v]
-        faces = faces[faces >= 0]
-        if len(faces) and np.min(normals[faces] @ part.vertex_normals[v]) < 0.5:
-            sharp.append(v)
-    return np.array(sharp, dtype=np.int64)
-
-
-def seat_offset(solid: m3.Manifold, part: trimesh.Trimesh, spec: InsertSpec):
-    """How much further the part could close into its imprint before it first touches.
-
-    Square-on the imprint fits the part; on faces inclined to the closing (a cone's socket)
-    the grown imprint leaves a gap that the jaws would close. For each surface sample and
-    each smooth vertex facing the closing by more than :data:`SEAT_MIN_FACING`, the
-    distance along the closing to the imprint's surface is its gap over that cosine; the
-    least of them, slightly shortened. Sharp tips (a cone's apex) would touch first and
-    seat the part on a point: they are left out, and get a relief instead.
-
-    Returns
-    -------
-    offset : float
-        mm (>= 0).
-    tips : (k, 3) float
-        The sharp vertices in the blank, in I.
+    The wall behind the shaped surface everywhere, and ``depth + min_wall`` over every
+    raster cell that meets a fastening hole grown by the wall (all four of its nodes, so
+    that the surface between them keeps it too).
     """
-    lo, hi = blank_box(spec)
-    points, normals, _areas = surface_samples(part, lo, hi)
-    tips = _sharp_vertices(part, lo, hi)
-    near = np.all((part.vertices >= lo) & (part.vertices <= hi), axis=1)
-    near[tips] = False
-    # The mesh's own vertices too: on a faceted surface they stand out furthest.
-    points = np.vstack([points, part.vertices[near]])
-    normals = np.vstack([normals, part.vertex_normals[near]])
-    facing = -normals[:, 2]
-    use = facing > SEAT_MIN_FACING
-    for tip in part.vertices[tips]:  # the tips' neighbourhoods get the relief
-        use &= np.linalg.norm(points - tip, axis=1) > TIP_RELIEF
-    if not use.any() or solid.is_empty():
-        return 0.0, part.vertices[tips]
-    gaps = surface_distance(to_trimesh(solid), points[use])
-    along = gaps / facing[use]
-    return float(max(0.0, 0.95 * along.min() - 1e-4)), part.vertices[tips]
-
-
-def _seated(found: Imprint, spec: InsertSpec) -> Imprint:
-    """Move an imprint towards the part by its seat offset (the part closes into it)."""
-    offset, tips = seat_offset(found.solid, found.part, spec)
-    if offset <= 0:
-        return found
-    lo, hi = blank_box(spec)
-    moved = found.solid.translate([0.0, 0.0, offset])
-    if len(tips):
-        radius = max(TIP_RELIEF, offset + max(spec.clearance, MIN_CLEARANCE)) + 0.05
-        relief = [m3.Manifold.sphere(radius, 16).translate(list(tip)) for tip in tips]
-        moved = m3.Manifold.batch_boolean([moved, *relief], m3.OpType.Add)
-    moved = _cut(moved, lo - 2e-3, hi + 2e-3)
-    return Imprint(moved, found.part, found.seconds)
-
-
-def forbidden_prisms(spec: InsertSpec, holes: np.ndarray) -> list:
-    """Return the regions the imprint must stay out of, as ``(solid, top_z)`` pairs in I.
-
-    The wall behind the imprint (``z_I < min_wall``) and every hole grown by the wall.
-    """
-    lo, hi = blank_box(spec)
-    wall = spec.min_wall
-    out = []
-    if wall > 0:
-        out.append((_cut_box(lo, [hi[0], hi[1], wall]), wall))
+    wall = max(spec.min_wall, MIN_FLOOR)
+    out = np.full(grid.shape, wall)
+    if not len(holes):
+        return out
+    xs, ys = grid.xs, grid.ys
     for x, y, radius, depth in holes:
-        top = min(depth + wall, spec.thickness + 1.0)
-        grown = (radius + wall) / math.cos(math.pi / 48)  # the polygon round the circle
-        cylinder = m3.Manifold.cylinder(top, grown, circular_segments=48).translate([x, y, 0.0])
-        out.append((cylinder, top))
+        top = min(depth + wall, spec.thickness)
+        reach = radius + wall
+        dx = np.maximum(np.maximum(xs[:-1] - x, x - xs[1:]), 0.0)
+        dy = np.maximum(np.maximum(ys[:-1] - y, y - ys[1:]), 0.0)
+        meets = (dy[:, None] ** 2 + dx[None, :] ** 2) <= reach**2
+        nodes = np.zeros(grid.shape, dtype=bool)
+        nodes[:-1, :-1] |= meets
+        nodes[:-1, 1:] |= meets
+        nodes[1:, :-1] |= meets
+        nodes[1:, 1:] |= meets
+        out = np.where(nodes, np.maximum(out, top), out)
     return out
-
-
-def _cut_box(lo, hi) -> m3.Manifold:
-    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
-    return m3.Manifold.cube(list(hi - lo)).translate(list(lo))
-
-
-def intrusion(solid: m3.Manifold, prisms: list) -> float:
-    """Return how far an imprint reaches into the forbidden prisms along ``-z_I``, mm (>= 0)."""
-    worst = 0.0
-    for prism, top in prisms:
-        inside = solid ^ prism
-        if inside.is_empty() or inside.volume() < 1e-9:
-            continue
-        low = float(np.asarray(inside.bounding_box())[2])
-        worst = max(worst, top - low)
-    return worst
 
 
 def holes_solid(spec: InsertSpec, holes: np.ndarray) -> m3.Manifold:
@@ -652,11 +608,11 @@ def design_imprints(
     grasp_width: float,
     jaw_open_x: float,
 ) -> DesignedImprints | str:
-    """Place a part's insert grasp as deep as allowed and cut its imprint on both fingers.
+    """Place a part's insert grasp as deep as allowed and shape its imprint on both fingers.
 
-    The depth starts at the deepest the wall and the other insert allow; where an imprint
-    reaches into the wall behind it or around a hole, the part is raised by that much
-    (the imprint at a shallower depth lies within the deeper one moved back) and cut again.
+    The depth starts at the deepest the wall and the other insert allow; where the surface
+    falls below the wall behind it or around a hole, the part is raised by that much and
+    shaped again.
 
     Parameters
     ----------
@@ -675,24 +631,28 @@ def design_imprints(
     DesignedImprints, or a reason (str)
     """
     start = time.perf_counter()
-    prisms = forbidden_prisms(spec, holes)
+    grid = insert_raster(spec)
+    levels = forbidden_levels(spec, holes, grid)
     depth = max_depth(spec, grasp_width)
     deepest = depth
+    first = []  # each finger's part and maps at the deepest depth
     for _attempt in range(4):
         grasp = insert_grasp(frames, spec, jaw_x, pre_grasp_jaw_x, jaw_open_x, depth)
         if isinstance(grasp, str):
             return grasp
         imprints = []
         for k in range(2):
-            gripper_to_insert = np.linalg.inv(grasp.insert_to_gripper[k])
-            vertices = trimesh.transform_points(part_vertices_gripper, gripper_to_insert)
-            mesh = trimesh.Trimesh(vertices, faces, process=False)
-            try:
-                imprints.append(imprint(mesh, spec, grasp.travel, grasp.descent[k]))
-            except ValueError as error:
-                return f"the imprint cannot be cut: {error}"
-        imprints = [_seated(i, spec) for i in imprints]
-        over = max(intrusion(i.solid, prisms) for i in imprints)
+            if _attempt == 0:
+                gripper_to_insert = np.linalg.inv(grasp.insert_to_gripper[k])
+                vertices = trimesh.transform_points(part_vertices_gripper, gripper_to_insert)
+                mesh = trimesh.Trimesh(vertices, faces, process=False)
+                maps = part_maps(mesh, grid)
+                first.append((mesh, maps))
+            else:
+                # A shallower grasp opens the jaws: the part moves along +z_I in I.
+                mesh, maps = _shifted(*first[k], deepest - depth)
+            imprints.append(imprint(mesh, spec, grasp.travel, grasp.descent[k], grid, maps))
+        over = max(float(np.max(levels - i.surface)) for i in imprints)
         if over <= 1e-6:
             return DesignedImprints(
                 grasp, tuple(imprints), deepest - depth, time.perf_counter() - start
@@ -709,69 +669,115 @@ def design_imprints(
 # -- the shaped insert ----------------------------------------------------------------------
 
 
-@dataclass(frozen=True, eq=False, slots=True)
+@dataclass(frozen=True, eq=False)
 class ShapedInsert:
-    """One finger's insert: the blank minus holes and imprints, a single solid.
+    """One finger's insert: the blank cut down to its parts' surfaces, minus the holes.
+
+    The planner needs only the surface; the solid and its mesh (for the STL, the render
+    and the checks) are built on first use and kept.
 
     Attributes
     ----------
-    solid : manifold3d.Manifold
-        In I.
-    mesh : trimesh.Trimesh
-        The same, watertight, in I.
+    surface : (ny + 1, nx + 1) float
+        Its shaped face over the raster, ``z_I`` in mm.
+    grid : Raster
+    spec : InsertSpec
+    holes : (k, 4) float
+        :func:`keepouts_in_insert`.
     volume : float
-        mm^3.
+        mm^3, of the solid (the raster's prisms less the holes' 48-gon prisms).
     mass : float
         kg.
-    dropped_volume : float
-        Material cut loose from the body by the imprints and left out, mm^3.
     seconds : float
     """
 
-    solid: m3.Manifold
-    mesh: trimesh.Trimesh
+    surface: np.ndarray
+    grid: hf.Raster
+    spec: InsertSpec
+    holes: np.ndarray
     volume: float
     mass: float
-    dropped_volume: float
     seconds: float
+    _built: dict = field(default_factory=dict, repr=False)
+
+    def _build(self) -> dict:
+        if not self._built:
+            vertices, faces = hf.heightfield_mesh(self.surface, self.grid)
+            solid = to_manifold(vertices, faces)
+            if len(self.holes):
+                solid = solid - holes_solid(self.spec, self.holes)
+            if solid.status() != m3.Error.NoError:
+                raise ValueError(f"the boolean failed: {solid.status().name}")
+            pieces = [p for p in solid.decompose() if not p.is_empty()]
+            if not pieces:
+                raise ValueError("nothing of the blank is left")
+            volumes = [p.volume() for p in pieces]
+            body = pieces[int(np.argmax(volumes))]
+            mesh = to_trimesh(body)
+            if not mesh.is_watertight or not mesh.is_winding_consistent:
+                raise ValueError("the shaped insert is not a watertight solid")
+            self._built.update(solid=body, mesh=mesh, dropped=float(sum(volumes) - max(volumes)))
+        return self._built
+
+    @property
+    def solid(self) -> m3.Manifold:
+        """The insert as a manifold3d solid in I (raises ValueError if it cannot be built)."""
+        return self._build()["solid"]
+
+    @property
+    def mesh(self) -> trimesh.Trimesh:
+        """The insert as a watertight mesh in I, mm."""
+        return self._build()["mesh"]
+
+    @property
+    def dropped_volume(self) -> float:
+        """Material cut loose from the body and left out, mm^3 (none on a height field)."""
+        return self._build()["dropped"]
 
 
-def shape_insert(spec: InsertSpec, holes: np.ndarray, imprints) -> ShapedInsert | str:
-    """Subtract the holes and the imprints from the blank, keep the body on the mounting face.
+def _hole_area(radius: float, segments: int = 48) -> float:
+    return 0.5 * segments * radius**2 * math.sin(2 * math.pi / segments)
+
+
+def shape_insert(
+    spec: InsertSpec, holes: np.ndarray, surfaces, grid: hf.Raster | None = None
+) -> ShapedInsert | str:
+    """Cut the blank down to the lowest of its parts' surfaces, with its holes.
 
     Parameters
     ----------
     spec : InsertSpec
     holes : (k, 4) float
-    imprints : iterable of manifold3d.Manifold
-        In I.
+    surfaces : iterable of (ny + 1, nx + 1) float or Imprint
+        In I, on ``grid``.
+    grid : Raster, optional
+        By default :func:`insert_raster`.
 
     Returns
     -------
     ShapedInsert, or a reason (str)
     """
     start = time.perf_counter()
-    lo, hi = blank_box(spec)
-    cuts = [s for s in imprints if not s.is_empty()]
-    if len(spec.keepouts):
-        cuts.append(holes_solid(spec, holes))
-    solid = _cut_box(lo, hi)
-    if cuts:
-        solid = solid - m3.Manifold.batch_boolean(cuts, m3.OpType.Add)
-    if solid.status() != m3.Error.NoError:
-        return f"the boolean failed: {solid.status().name}"
-    pieces = [p for p in solid.decompose() if not p.is_empty()]
-    if not pieces:
-        return "nothing of the blank is left"
-    volumes = [p.volume() for p in pieces]
-    body = pieces[int(np.argmax(volumes))]
-    dropped = float(sum(volumes) - max(volumes))
-    mesh = to_trimesh(body)
-    if not mesh.is_watertight or not mesh.is_winding_consistent:
-        return "the shaped insert is not a watertight solid"
-    volume = float(body.volume())
+    grid = grid or insert_raster(spec)
+    surface = np.full(grid.shape, float(spec.thickness))
+    for s in surfaces:
+        surface = np.minimum(surface, getattr(s, "surface", s))
+    if not np.all(surface >= MIN_FLOOR - 1e-9):
+        return "nothing of the blank is left under the imprints"
+    hx, hy = grid.step
+    # Each cell's two triangles: the mean of their nodes times half the cell.
+    corners = surface[:-1, :-1] + surface[1:, 1:]
+    volume = float(hx * hy / 6 * np.sum(2 * corners + surface[:-1, 1:] + surface[1:, :-1]))
+    volume -= sum(_hole_area(radius) * depth for _x, _y, radius, depth in holes)
+    surface.setflags(write=False)
     return ShapedInsert(
-        body, mesh, volume, volume * spec.density * 1e-6, dropped, time.perf_counter() - start
+        surface,
+        grid,
+        spec,
+        np.asarray(holes, float),
+        volume,
+        volume * spec.density * 1e-6,
+        time.perf_counter() - start,
     )
 
 
@@ -785,15 +791,17 @@ class ContactPatch:
     Attributes
     ----------
     points : (n, 3) float
-        Sample points of the part's surface in contact, in I.
+        Points of the part's surface in contact (its lowest point above a raster node), in I.
     normals : (n, 3) float
         The part's outward unit normals there (pointing into the insert), in I.
     areas : (n,) float
-        Surface area each sample stands for, mm^2.
+        Surface area each point stands for, mm^2.
     gaps : (n,) float
         Distance to the insert's surface, mm.
+    nodes : (n,) int
+        The raster node of each point (flat index).
     candidates : (m, 3) float
-        Every sample tested (a superset of ``points``), in I; with ``candidate_normals``,
+        Every point tested (a superset of ``points``), in I; with ``candidate_normals``,
         ``candidate_areas`` and ``in_contact`` (m,) bool.
     """
 
@@ -801,6 +809,7 @@ class ContactPatch:
     normals: np.ndarray
     areas: np.ndarray
     gaps: np.ndarray
+    nodes: np.ndarray
     candidates: np.ndarray = field(repr=False)
     candidate_normals: np.ndarray = field(repr=False)
     candidate_areas: np.ndarray = field(repr=False)
@@ -811,76 +820,116 @@ class ContactPatch:
         """Contact area, mm^2."""
         return float(self.areas.sum())
 
-
-def surface_samples(part: trimesh.Trimesh, lo, hi, edge: float = SAMPLE_EDGE):
-    """Sample a part's surface inside a box: subdivided triangles' centroids, normals, areas.
-
-    Returns
-    -------
-    points, normals : (n, 3) float
-    areas : (n,) float
-    """
-    triangles = part.triangles
-    keep = _boxes_meet(triangles.min(axis=1), triangles.max(axis=1), lo, hi)
-    faces = part.faces[keep]
-    normals_face = part.face_normals[keep]
-    if not len(faces):
-        return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)
-    vertices, sub, index = trimesh.remesh.subdivide_to_size(
-        part.vertices, faces, max_edge=edge, max_iter=20, return_index=True
-    )
-    tri = vertices[sub]
-    centers = tri.mean(axis=1)
-    areas = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
-    inside = np.all((centers >= lo) & (centers <= hi), axis=1) & (areas > 0)
-    return centers[inside], normals_face[index][inside], areas[inside]
+    def subset(self, mask) -> ContactPatch:
+        """Return the patch with only the contacts where ``mask`` (n,) holds."""
+        return ContactPatch(
+            self.points[mask],
+            self.normals[mask],
+            self.areas[mask],
+            self.gaps[mask],
+            self.nodes[mask],
+            self.candidates,
+            self.candidate_normals,
+            self.candidate_areas,
+            self.in_contact,
+        )
 
 
 def contact_patch(
-    insert: trimesh.Trimesh,
-    part_in_insert: trimesh.Trimesh,
+    insert: ShapedInsert,
+    found: Imprint,
     spec: InsertSpec,
     tolerance: float,
+    grid: hf.Raster | None = None,
 ) -> ContactPatch:
     """Find where a part at its grasp lies within ``tolerance`` of an insert's surface.
 
+    The part's surface is taken at its lowest point above every raster node (the surface
+    the insert faces), each standing for its node's share of the blank's face divided by
+    the cosine of its tilt; its distance to the insert's shaped face is exact (libigl's
+    AABB tree on the raster's triangles).
+
     Parameters
     ----------
-    insert : trimesh.Trimesh
-        The shaped insert, in I.
-    part_in_insert : trimesh.Trimesh
-        The part at the grasp, in I.
+    insert : ShapedInsert
+        In I.
+    found : Imprint
+        The part's own imprint (its depth map and the part in I).
     spec : InsertSpec
     tolerance : float
         Contact tolerance, mm.
+    grid : Raster, optional
 
     Returns
     -------
     ContactPatch
     """
-    lo, hi = blank_box(spec)
-    pad = tolerance + 1e-6
-    points, normals, areas = surface_samples(part_in_insert, lo - pad, hi + pad)
+    grid = grid or insert_raster(spec)
+    depth = found.depth
+    candidate = np.isfinite(depth) & (depth <= spec.thickness + tolerance)
+    nodes = np.flatnonzero(candidate.ravel())
+    xy = grid.nodes.reshape(-1, 2)[nodes]
+    points = np.column_stack([xy, depth.ravel()[nodes]])
+    normals = found.part.face_normals[found.face.ravel()[nodes]]
+    tilt = np.maximum(np.abs(normals[:, 2]), MIN_COSINE)
+    areas = grid.weights.ravel()[nodes] / tilt
+    gaps = np.full(len(points), np.inf)
     # Where the part's surface does not face the closing motion the clearance keeps at
     # least c between it and the insert: only a clearance within the tolerance lets it touch.
-    if max(spec.clearance, MIN_CLEARANCE) > tolerance:
-        possible = normals[:, 2] < 0
-    else:
-        possible = np.ones(len(points), dtype=bool)
-    gaps = np.full(len(points), np.inf)
-    if possible.any() and len(insert.faces):
-        gaps[possible] = surface_distance(insert, points[possible])
+    possible = normals[:, 2] < 0 if spec.clearance > tolerance else np.ones(len(points), bool)
+    vertical = points[:, 2] - insert.surface.ravel()[nodes]
+    # The vertical gap bounds the distance from above; where it is within the tolerance
+    # the point touches, elsewhere the exact distance decides.
+    sure = possible & (vertical <= tolerance)
+    gaps[sure] = np.maximum(vertical[sure], 0.0)
+    ask = possible & ~sure & (vertical <= MAX_VERTICAL_GAP)
+    if ask.any():
+        top_vertices, top_faces = _top_surface(insert.surface, grid, nodes[ask], tolerance)
+        gaps[ask] = surface_distance_to(top_vertices, top_faces, points[ask])
     touch = gaps <= tolerance
     return ContactPatch(
         points[touch],
         normals[touch],
         areas[touch],
         gaps[touch],
+        nodes[touch],
         points,
         normals,
         areas,
         touch,
     )
+
+
+def _top_surface(surface: np.ndarray, grid: hf.Raster, nodes, reach: float):
+    """Return the raster triangles of a surface within ``reach`` (in x, y) of some nodes."""
+    ny, nx = grid.shape
+    x, y = np.meshgrid(grid.xs, grid.ys)
+    vertices = np.stack([x, y, surface], axis=-1).reshape(-1, 3)
+    hx, hy = grid.step
+    ki, kj = int(math.ceil(reach / hx)) + 1, int(math.ceil(reach / hy)) + 1
+    near = np.zeros((ny - 1, nx - 1), dtype=bool)
+    j, i = np.divmod(np.asarray(nodes), nx)
+    for dj in range(-kj, kj):
+        for di in range(-ki, ki):
+            jj, ii = j + dj, i + di
+            ok = (jj >= 0) & (jj < ny - 1) & (ii >= 0) & (ii < nx - 1)
+            near[jj[ok], ii[ok]] = True
+    cj, ci = np.nonzero(near)
+    a, b = cj * nx + ci, cj * nx + ci + 1
+    c, d = (cj + 1) * nx + ci, (cj + 1) * nx + ci + 1
+    faces = np.concatenate([np.stack([a, b, d], 1), np.stack([a, d, c], 1)])
+    return vertices, faces
+
+
+def surface_distance_to(vertices, faces, points) -> np.ndarray:
+    """Return each point's distance to a triangle soup's surface, (n,) mm (libigl's AABB tree)."""
+    points = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
+    squared, _face, _closest = igl.point_mesh_squared_distance(
+        points,
+        np.ascontiguousarray(vertices, dtype=np.float64),
+        np.ascontiguousarray(faces, dtype=np.int64),
+    )
+    return np.sqrt(np.asarray(squared, dtype=float))
 
 
 def select_contacts(
