@@ -67,13 +67,15 @@ def test_lowering_puts_the_surface_below_the_mesh_everywhere():
 def test_heightfield_solid_is_watertight_with_its_volume():
     grid = hf.raster([-3.0, -2.0], [3.0, 2.0], 0.25)
     nodes = grid.nodes
-    # Curved, with a flat plateau that is meshed as fans over planar blocks.
-    height = np.minimum(2.0 + np.sin(nodes[..., 0]) * np.cos(nodes[..., 1]), 2.6)
+    # Curved in one corner, a flat plateau elsewhere, meshed as fans over planar blocks.
+    bump = np.sin(nodes[..., 0]) * np.cos(nodes[..., 1])
+    height = np.where((nodes[..., 0] < -1.0) & (nodes[..., 1] < 0.0), 2.0 + bump, 2.6)
     vertices, faces = hf.heightfield_mesh(height, grid)
     mesh = trimesh.Trimesh(vertices, faces, process=True)
     assert mesh.is_watertight and mesh.is_winding_consistent and mesh.volume > 0
+    up = np.flatnonzero(mesh.face_normals[:, 2] > 0.5)
     cells = (len(grid.xs) - 1) * (len(grid.ys) - 1)
-    assert len(faces) < 2 * cells  # the plateau takes fewer triangles than its cells
+    assert len(up) < cells  # the plateau takes fewer triangles than the raster's two a cell
     # The volume is the integral of the piecewise-linear surface.
     hx, hy = grid.step
     cells = 2 * (height[:-1, :-1] + height[1:, 1:]) + height[:-1, 1:] + height[1:, :-1]
