@@ -986,9 +986,10 @@ def _check_solid(where, local, spec, holes, lo, hi) -> list:
     if np.any(local.bounds[0] < lo - tol) or np.any(local.bounds[1] > hi + tol):
         problems.append(f"{where}: the insert leaves its blank")
     # Probe points: on each hole's wall cylinder and in the wall behind the shaped surface
-    # the insert must be solid; in each hole it must be empty.
+    # the insert must be solid; in each hole it must be empty. One winding-number query.
+    probes, labels, solid = [], [], []
+    angles = np.linspace(0, 2 * np.pi, 16, endpoint=False)
     for i, (x, y, radius, depth) in enumerate(holes):
-        angles = np.linspace(0, 2 * np.pi, 16, endpoint=False)
         rings = []
         for r in (radius + 0.05, radius + spec.min_wall - 0.05):
             for z in np.linspace(0.05, min(depth + spec.min_wall, spec.thickness) - 0.05, 5):
@@ -997,18 +998,21 @@ def _check_solid(where, local, spec, holes, lo, hi) -> list:
                 )
         wall = np.vstack(rings)
         wall = wall[np.all((wall > lo + 0.02) & (wall < hi - 0.02), axis=1)]
-        if len(wall) and not ig.inside(local, wall).all():
-            problems.append(f"{where}: fastening hole {i} does not keep its wall")
-        inside = np.stack(
-            [
-                x + 0.5 * radius * np.cos(angles),
-                y + 0.5 * radius * np.sin(angles),
-                np.full(16, depth / 2),
-            ],
-            1,
+        probes.append(wall)
+        labels.append(f"{where}: fastening hole {i} does not keep its wall")
+        solid.append(True)
+        probes.append(
+            np.stack(
+                [
+                    x + 0.5 * radius * np.cos(angles),
+                    y + 0.5 * radius * np.sin(angles),
+                    np.full(16, depth / 2),
+                ],
+                1,
+            )
         )
-        if ig.inside(local, inside).any():
-            problems.append(f"{where}: fastening hole {i} is not open")
+        labels.append(f"{where}: fastening hole {i} is not open")
+        solid.append(False)
     if spec.min_wall > 0:
         grid = np.stack(
             np.meshgrid(
@@ -1022,10 +1026,18 @@ def _check_solid(where, local, spec, holes, lo, hi) -> list:
         clear = np.ones(len(grid), dtype=bool)
         for x, y, radius, _depth in holes:
             clear &= np.hypot(grid[:, 0] - x, grid[:, 1] - y) > radius + 0.05
-        if not ig.inside(local, grid[clear]).all():
-            problems.append(
-                f"{where}: the wall behind the shaped surface is thinner than {spec.min_wall:g} mm"
-            )
+        probes.append(grid[clear])
+        labels.append(
+            f"{where}: the wall behind the shaped surface is thinner than {spec.min_wall:g} mm"
+        )
+        solid.append(True)
+    if not probes:
+        return problems
+    sizes = [len(p) for p in probes]
+    found = np.split(ig.inside(local, np.vstack(probes)), np.cumsum(sizes)[:-1])
+    for hits, label, must in zip(found, labels, solid, strict=True):
+        if len(hits) and (not hits.all() if must else hits.any()):
+            problems.append(label)
     return problems
 
 
@@ -1063,12 +1075,15 @@ def _check_motion(
     points = _samples(placed, near_lo, near_hi, edge)
     ins_points = _samples(local, lo - 1.0, hi + 1.0, edge)
     p_lo, p_hi = placed.bounds
+    # All offsets at once: one winding-number query per solid.
+    into_insert = _entered(local, points, offsets, lo, hi, tolerance)
+    into_part = _entered(placed, ins_points, -offsets, p_lo, p_hi, tolerance)
+    start = 0
     for phase, phase_offsets in phases:
-        hits = _entered(local, points, phase_offsets, lo, hi, tolerance) | _entered(
-            placed, ins_points, -phase_offsets, p_lo, p_hi, tolerance
-        )
-        if hits:
+        stop = start + len(phase_offsets)
+        if into_insert[start:stop].any() or into_part[start:stop].any():
             problems.append(f"{where}: {name} enters the insert {phase}")
+        start = stop
     # The stored contacts lie on both surfaces.
     for contact in served.get("contacts", []):
         point = trimesh.transform_points(
@@ -1086,7 +1101,10 @@ MAX_CHECK_SAMPLES = 20_000
 
 
 def _samples(mesh: trimesh.Trimesh, lo, hi, edge: float) -> np.ndarray:
-    """Seeded area-weighted samples (one per ``edge^2``) and vertices of faces in a box."""
+    """Seeded area-weighted samples (one per ``edge^2``) and vertices of faces in a box.
+
+    Of a mesh finer than the samples, as many of its vertices as samples (seeded).
+    """
     triangles = mesh.triangles
     keep = np.all((triangles.max(axis=1) >= lo) & (triangles.min(axis=1) <= hi), axis=1)
     if not keep.any():
@@ -1094,15 +1112,24 @@ def _samples(mesh: trimesh.Trimesh, lo, hi, edge: float) -> np.ndarray:
     sub = mesh.submesh([np.flatnonzero(keep)], append=True)
     count = int(min(MAX_CHECK_SAMPLES, max(1, np.ceil(sub.area / edge**2))))
     points, _faces = trimesh.sample.sample_surface(sub, count, seed=0)
-    return np.vstack([points, sub.vertices])
+    vertices = sub.vertices
+    if len(vertices) > count:  # a fine mesh: as many of its vertices as samples
+        vertices = vertices[np.random.default_rng(0).choice(len(vertices), count, replace=False)]
+    return np.vstack([points, vertices])
 
 
-def _entered(solid: trimesh.Trimesh, points, offsets, lo, hi, tolerance: float) -> bool:
-    """Whether any point moved by any offset lies inside a solid deeper than the tolerance."""
-    moved = (points[None, :, :] + offsets[:, None, :]).reshape(-1, 3)
-    near = np.all((moved > lo) & (moved < hi), axis=1)
+def _entered(solid: trimesh.Trimesh, points, offsets, lo, hi, tolerance: float) -> np.ndarray:
+    """Which offsets move any point inside a solid deeper than the tolerance, (m,) bool."""
+    moved = points[None, :, :] + offsets[:, None, :]
+    near = np.all((moved > lo) & (moved < hi), axis=2)
+    out = np.zeros(len(offsets), dtype=bool)
     if not near.any():
-        return False
-    candidates = moved[near]
-    deep = candidates[ig.inside(solid, candidates)]
-    return bool(len(deep) and np.any(ig.surface_distance(solid, deep) > tolerance))
+        return out
+    which, index = np.nonzero(near)
+    candidates = moved[which, index]
+    inner = ig.inside(solid, candidates)
+    if not inner.any():
+        return out
+    deep = ig.surface_distance(solid, candidates[inner]) > tolerance
+    out[np.unique(which[inner][deep])] = True
+    return out

@@ -315,3 +315,30 @@ def test_keepout_that_swallows_the_contact_is_reported(tmp_path):
     )
     assert not result.ok
     assert "keep-out" in result.reason
+
+
+def test_sampled_check_finds_a_part_entering_an_insert(tmp_path):
+    import json
+
+    mesh = block(5)
+    height = float(mesh.bounds[1, 2]) / 2
+    result, grasp, mass, com, scale = _insert(mesh, height)
+    file = tmp_path / "block.stl"
+    mesh.export(file)
+    plan = _plan("block", mesh, grasp, mass, com, scale, file)
+    design = design_inserts(plan, {"block": mesh})
+    written = write_inserts(design, plan, tmp_path / "out")
+    assert check_inserts(written["plan"]) == []
+    # The right insert replaced by the uncut blank (its volume stated): the block, which
+    # sits in the insert, is inside it at the grasp and while the jaws open.
+    data = json.loads(written["plan"].read_text())
+    entry = data["inserts"][0]
+    lo, hi = ig.blank_box(KIT.tip.insert)
+    blank = trimesh.creation.box(bounds=[lo, hi])
+    blank.apply_transform(np.asarray(entry["insert_to_tip"], float))
+    blank.export(tmp_path / "out" / entry["file"])
+    entry["volume"] = float(blank.volume)
+    written["plan"].write_text(json.dumps(data))
+    problems = check_inserts(written["plan"])
+    assert any("enters the insert at the grasp" in p for p in problems), problems
+    assert any("enters the insert closing" in p for p in problems), problems
