@@ -550,21 +550,22 @@ def cmd_check(args) -> int:
 def cmd_inserts(args) -> int:
     """Design the fingertip inserts of an existing plan; write their STLs and the plan."""
     from fingerplan.inserts import design_inserts, write_inserts
+    from fingerplan.plan import inserts_json
 
     design = design_inserts(args.plan)
     written = write_inserts(design, args.plan, args.out)
-    pads = {n: e for n, e in design.parts.items() if e["status"] != "insert"}
+    pads = {n: e for n, e in design.parts.items() if e.status != "insert"}
     if args.json:
-        _print_json(written["design"].to_dict())
+        _print_json(inserts_json(written["design"]))
     else:
         for cid, group in design.groups.items():
             note = "" if group["proven"] else " (fewest found, not proven)"
             print(f"{cid}: {group['pairs']} insert pair(s){note}")
         for insert in written["design"].inserts:
-            areas = ", ".join(f"{s['part']} {s['contact_area']:.0f} mm^2" for s in insert.served)
+            areas = ", ".join(f"{s.part} {s.contact_area:.0f} mm^2" for s in insert.served)
             print(f"  {insert.file}: {insert.volume:.0f} mm^3, {insert.mass * 1000:.1f} g; {areas}")
         for name, entry in pads.items():
-            print(f"  {name}: keeps its pads: {entry['reason']}")
+            print(f"  {name}: keeps its pads: {entry.reason}")
         print(f"wrote {len(written['stls'])} STL files and {written['plan']}")
     return EXIT_PARTIAL if pads else EXIT_OK
 

@@ -44,6 +44,7 @@ from fingerplan.model import (
     load_kit,
 )
 from fingerplan.quality import GraspQuality
+from fingerplan.results import Insert, InsertDesign, InsertOutcome, ServedPart
 from fingerplan.solvers.epsilon import epsilon_bracket
 from fingerplan.solvers.holding import holding_check
 
@@ -510,113 +511,6 @@ def fewest_groups(n: int, fits, max_nodes: int = MAX_SEARCH_NODES) -> tuple[list
 # -- a plan's inserts -----------------------------------------------------------------------
 
 
-@dataclass(frozen=True, eq=False, slots=True)
-class Insert:
-    """One finger's insert of a configuration, serving one or more parts.
-
-    Attributes
-    ----------
-    id : str
-        ``"K1-1-right"``: configuration, pair number, finger.
-    pair : str
-        ``"K1-1"``; the right and left insert of a pair serve the same parts.
-    configuration : str
-    finger : {"right", "left"}
-    mesh : trimesh.Trimesh
-        Watertight, in the fingertip's frame A, mm.
-    volume : float
-        mm^3.
-    mass : float
-        kg.
-    insert_to_tip : (4, 4) float
-        The insert frame I in A.
-    parts : tuple of str
-    served : tuple of dict
-        Per part: ``tip_to_gripper`` (4 x 4, A -> G at the part's grasp, the STL's pose),
-        ``jaw_x``, ``pre_grasp_jaw_x``, ``depth``, ``contact_area`` (this finger, mm^2),
-        ``contacts`` (points and normals into the part, in G), ``quality`` (both fingers).
-    file : str
-        The STL's name, once written.
-    """
-
-    id: str
-    pair: str
-    configuration: str
-    finger: str
-    mesh: trimesh.Trimesh
-    volume: float
-    mass: float
-    insert_to_tip: np.ndarray
-    parts: tuple
-    served: tuple
-    file: str = ""
-
-    def to_dict(self) -> dict:
-        """Return the plan.json entry (rounded like the rest of plan.json)."""
-        return {
-            "id": self.id,
-            "pair": self.pair,
-            "configuration": self.configuration,
-            "finger": self.finger,
-            "file": self.file,
-            "frame": "the fingertip's frame A, mm",
-            "volume": round(self.volume, 3),
-            "mass": round(self.mass, 9),
-            "watertight": bool(self.mesh.is_watertight),
-            "insert_to_tip": _round(self.insert_to_tip),
-            "parts": list(self.parts),
-            "served": [
-                {
-                    "part": s["part"],
-                    "tip_to_gripper": _round(s["tip_to_gripper"]),
-                    "jaw_x": round(float(s["jaw_x"]), 6),
-                    "pre_grasp_jaw_x": round(float(s["pre_grasp_jaw_x"]), 6),
-                    "depth": round(float(s["depth"]), 6),
-                    "contact_area": round(float(s["contact_area"]), 3),
-                    "contacts": [
-                        {"point": _round(p), "normal": _round(n)}
-                        for p, n in zip(s["contact_points"], s["contact_normals"], strict=True)
-                    ],
-                    **s["quality"].to_dict(),
-                }
-                for s in self.served
-            ],
-        }
-
-
-def _round(array, digits: int = 6):
-    return np.round(np.asarray(array, dtype=float), digits).tolist()
-
-
-@dataclass(frozen=True, eq=False, slots=True)
-class InsertDesign:
-    """The inserts of a plan, and the parts that keep their pads.
-
-    Attributes
-    ----------
-    inserts : tuple of Insert
-    parts : dict
-        ``{part name: {"status": "insert" or "pads", "pair": ..., "reason": ...,
-        "configuration": ...}}`` for every gripped part.
-    groups : dict
-        ``{configuration: {"pairs": n, "proven": bool}}``.
-    seconds : float
-    """
-
-    inserts: tuple
-    parts: dict
-    groups: dict
-    seconds: float
-
-    def to_dict(self) -> dict:
-        """Return the plan.json additions: ``inserts`` and ``insert_parts``."""
-        return {
-            "inserts": [i.to_dict() for i in self.inserts],
-            "insert_parts": [{"part": name, **entry} for name, entry in self.parts.items()],
-            "insert_groups": self.groups,
-        }
-
-
 def _plan_meshes(data, settings, meshes):
     from fingerplan.geometry.mesh import load_part
 
@@ -725,8 +619,8 @@ def design_inserts(
     return InsertDesign(tuple(inserts), report, groups, time.perf_counter() - start)
 
 
-def _pads(configuration, reason):
-    return {"status": "pads", "configuration": configuration, "pair": None, "reason": reason}
+def _pads(configuration, reason) -> InsertOutcome:
+    return InsertOutcome("pads", configuration, None, reason)
 
 
 def _cut_pairs(cid, partition, solo, frames, kit, gripper, settings, report) -> list:
@@ -754,12 +648,7 @@ def _cut_pairs(cid, partition, solo, frames, kit, gripper, settings, report) -> 
             if isinstance(r, str):
                 report[name] = _pads(cid, r)
             else:
-                report[name] = {
-                    "status": "insert",
-                    "configuration": cid,
-                    "pair": pair,
-                    "reason": "",
-                }
+                report[name] = InsertOutcome("insert", cid, pair, "")
         served = [j for j, r in results.items() if not isinstance(r, str)]
         if not served or isinstance(shaped, str):
             continue
@@ -774,21 +663,21 @@ def _cut_pairs(cid, partition, solo, frames, kit, gripper, settings, report) -> 
                 pick = np.flatnonzero(quality.contacts.side == k)
                 rest_to_gripper = part.rest_to_gripper
                 entries.append(
-                    {
-                        "part": part.name,
-                        "tip_to_gripper": tip_to_gripper,
-                        "insert_to_gripper": insert_to_gripper,
-                        "jaw_x": part.grasp.jaw_x,
-                        "pre_grasp_jaw_x": part.grasp.pre_grasp_jaw_x,
-                        "depth": part.grasp.depth,
-                        "contact_area": patches[k].area,
-                        "contact_points": trimesh.transform_points(
+                    ServedPart(
+                        part=part.name,
+                        tip_to_gripper=tip_to_gripper,
+                        insert_to_gripper=insert_to_gripper,
+                        jaw_x=part.grasp.jaw_x,
+                        pre_grasp_jaw_x=part.grasp.pre_grasp_jaw_x,
+                        depth=part.grasp.depth,
+                        contact_area=patches[k].area,
+                        contact_points=trimesh.transform_points(
                             quality.contacts.points[pick], rest_to_gripper
                         ),
-                        "contact_normals": quality.contacts.normals[pick]
+                        contact_normals=quality.contacts.normals[pick]
                         @ rest_to_gripper[:3, :3].T,
-                        "quality": quality,
-                    }
+                        quality=quality,
+                    )
                 )
             mesh = shaped[k].mesh.copy()
             mesh.apply_transform(frames.insert_to_tip)
@@ -858,6 +747,7 @@ def write_inserts(design: InsertDesign, plan, out_dir) -> dict:
         ``{"plan": path, "stls": [paths]}``.
     """
     from fingerplan.outputs import atomic_write
+    from fingerplan.plan import inserts_json, plan_json
 
     out = Path(out_dir)
     data = dict(_read_plan(plan))
@@ -867,8 +757,8 @@ def write_inserts(design: InsertDesign, plan, out_dir) -> dict:
         stls.append(atomic_write(out / name, insert.mesh.export(file_type="stl")))
         written.append(_with_file(insert, name))
     design = InsertDesign(tuple(written), design.parts, design.groups, design.seconds)
-    data.update(design.to_dict())
-    path = atomic_write(out / "plan.json", json.dumps(data, indent=2, sort_keys=True) + "\n")
+    data.update(inserts_json(design))
+    path = atomic_write(out / "plan.json", plan_json(data))
     return {"plan": path, "stls": stls, "design": design}
 
 

@@ -29,6 +29,8 @@ from fingerplan import __version__
 from fingerplan.geometry.kinematics import Chains
 from fingerplan.results import (
     Grip,
+    Insert,
+    InsertDesign,
     Objective,
     ParetoPoint,
     PartOutcome,
@@ -59,6 +61,7 @@ __all__ = [
     "configuration_json",
     "utility_dict",
     "record_json",
+    "inserts_json",
 ]
 
 SCHEMA = 1
@@ -297,8 +300,66 @@ def record_json(record) -> dict:
 # -- the plan ---------------------------------------------------------------------------------
 
 
-PLAN_RESULTS: dict[str, Callable[[Any], dict]] = {}
-"""Optional per-plan results (stock, cost): :class:`Plan` field -> plan.json fields."""
+def _served_json(s) -> dict:
+    return {
+        "part": s.part,
+        "tip_to_gripper": rounded(s.tip_to_gripper),
+        "jaw_x": round(float(s.jaw_x), DIGITS),
+        "pre_grasp_jaw_x": round(float(s.pre_grasp_jaw_x), DIGITS),
+        "depth": round(float(s.depth), DIGITS),
+        "contact_area": round(float(s.contact_area), 3),
+        "contacts": [
+            {"point": rounded(p), "normal": rounded(n)}
+            for p, n in zip(s.contact_points, s.contact_normals, strict=True)
+        ],
+        **s.quality.to_dict(),
+    }
+
+
+def _insert_json(insert: Insert) -> dict:
+    return {
+        "id": insert.id,
+        "pair": insert.pair,
+        "configuration": insert.configuration,
+        "finger": insert.finger,
+        "file": insert.file,
+        "frame": "the fingertip's frame A, mm",
+        "volume": round(insert.volume, 3),
+        "mass": round(insert.mass, 9),
+        "watertight": bool(insert.mesh.is_watertight),
+        "insert_to_tip": rounded(insert.insert_to_tip),
+        "parts": list(insert.parts),
+        "served": [_served_json(s) for s in insert.served],
+    }
+
+
+def inserts_json(design: InsertDesign) -> dict:
+    """Return a plan's inserts as plan.json fields: inserts, insert_parts, insert_groups.
+
+    ``inserts`` has one entry per finger's insert (its STL file in the fingertip's frame,
+    volume, mass, and per part it serves its 4 x 4 pose in G at that part's grasp, jaw
+    positions, depth, contact area and contacts, and the insert grasp's quality);
+    ``insert_parts`` says for every part whether an insert holds it or it keeps its pads
+    (and why); ``insert_groups`` the insert pairs per configuration.
+    """
+    return {
+        "inserts": [_insert_json(i) for i in design.inserts],
+        "insert_parts": [
+            {
+                "part": name,
+                "status": o.status,
+                "configuration": o.configuration,
+                "pair": o.pair,
+                "reason": o.reason,
+            }
+            for name, o in design.parts.items()
+        ],
+        "insert_groups": {k: dict(v) for k, v in design.groups.items()},
+    }
+
+
+PLAN_RESULTS: dict[str, Callable[[Any], dict]] = {"inserts": inserts_json}
+"""Optional per-plan results (inserts, stock, cost): :class:`Plan` field -> plan.json fields."""
 
 
 def plan_dict(plan: Plan, timings: bool = True) -> dict:

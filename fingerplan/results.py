@@ -39,6 +39,10 @@ __all__ = [
     "SequenceModelReport",
     "SolverReport",
     "ParetoPoint",
+    "ServedPart",
+    "Insert",
+    "InsertOutcome",
+    "InsertDesign",
     "Plan",
 ]
 
@@ -451,6 +455,126 @@ class ParetoPoint(_JsonFields):
 
 
 @dataclass(frozen=True, eq=False, slots=True)
+class ServedPart:
+    """How one finger's insert holds one part it serves.
+
+    Attributes
+    ----------
+    part : str
+    tip_to_gripper : (4, 4) float
+        The fingertip's frame A in G at the part's insert grasp (the STL's pose).
+    insert_to_gripper : (4, 4) float
+        The insert frame I in G there.
+    jaw_x, pre_grasp_jaw_x : float
+        The right jaw at the insert grasp and at its pre-grasp opening, mm.
+    depth : float
+        How deep the part sits in each insert, mm.
+    contact_area : float
+        On this finger's insert, mm^2.
+    contact_points, contact_normals : (k, 3) float
+        The contacts rated on this finger (normals into the part), in G.
+    quality : GraspQuality
+        Of the insert grasp (both fingers' contacts).
+    """
+
+    part: str
+    tip_to_gripper: np.ndarray
+    insert_to_gripper: np.ndarray
+    jaw_x: float
+    pre_grasp_jaw_x: float
+    depth: float
+    contact_area: float
+    contact_points: np.ndarray
+    contact_normals: np.ndarray
+    quality: GraspQuality
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class Insert:
+    """One finger's insert of a configuration, serving one or more parts.
+
+    Attributes
+    ----------
+    id : str
+        ``"K1-1-right"``: configuration, pair number, finger.
+    pair : str
+        ``"K1-1"``; the right and left insert of a pair serve the same parts.
+    configuration : str
+    finger : {"right", "left"}
+    mesh : trimesh.Trimesh
+        Watertight, in the fingertip's frame A, mm.
+    volume : float
+        mm^3.
+    mass : float
+        kg.
+    insert_to_tip : (4, 4) float
+        The insert frame I in A.
+    parts : tuple of str
+    served : tuple of ServedPart
+    file : str
+        The STL's name, once written.
+    """
+
+    id: str
+    pair: str
+    configuration: str
+    finger: str
+    mesh: Any
+    volume: float
+    mass: float
+    insert_to_tip: np.ndarray
+    parts: tuple
+    served: tuple
+    file: str = ""
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class InsertOutcome:
+    """Whether a gripped part is held by an insert or keeps its pads, and why.
+
+    Attributes
+    ----------
+    status : {"insert", "pads"}
+    configuration : str
+    pair : str or None
+        The insert pair that holds it.
+    reason : str
+        Why it keeps its pads (no insert could be made, or it was not asked for).
+    """
+
+    status: str
+    configuration: str
+    pair: str | None
+    reason: str
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class InsertDesign:
+    """The fingertip inserts of a plan, and the parts that keep their pads.
+
+    Attributes
+    ----------
+    inserts : tuple of Insert
+    parts : Mapping of str to InsertOutcome
+        Every part the inserts were designed for.
+    groups : Mapping of str to dict
+        ``{configuration: {"pairs": n, "proven": bool}}``: insert pairs per configuration,
+        and whether that count is proven the least.
+    seconds : float
+    """
+
+    inserts: tuple
+    parts: Mapping[str, InsertOutcome]
+    groups: Mapping[str, dict]
+    seconds: float
+
+    @property
+    def pairs(self) -> int:
+        """Insert pairs over all configurations."""
+        return sum(int(g["pairs"]) for g in self.groups.values())
+
+
+@dataclass(frozen=True, eq=False, slots=True)
 class Plan:
     """A family plan: configurations, what each part uses, and how it was found.
 
@@ -474,6 +598,8 @@ class Plan:
         True when the run was stopped early and this is the best plan found so far.
     scenes : dict
         Data to draw each gripped part in its configuration (see :meth:`scene`).
+    inserts : InsertDesign or None
+        The fingertip inserts designed for the plan's parts (``--inserts``).
     """
 
     kit: Kit
@@ -489,6 +615,7 @@ class Plan:
     timings: Mapping[str, float]
     interrupted: bool = False
     scenes: Mapping[str, Any] = field(default_factory=dict)
+    inserts: InsertDesign | None = None
 
     @property
     def gripped(self) -> int:

@@ -229,7 +229,7 @@ def test_cone_has_no_pad_grasp_but_holds_in_inserts(seed, tmp_path):
     mesh.export(file)
     plan = _plan("cone", mesh, grasp, mass, com, scale, file)
     design = design_inserts(plan, {"cone": mesh})
-    assert design.parts["cone"]["status"] == "insert"
+    assert design.parts["cone"].status == "insert"
     written = write_inserts(design, plan, tmp_path / "out")
     assert len(written["stls"]) == 2
     assert check_inserts(written["plan"]) == []
