@@ -12,7 +12,11 @@ What is checked:
   normals point along the jaw axis; nothing passes the table; and, when the part file can
   be read, the part rests on the table, stays clear of the housing and no module box enters
   it at the grasp or along the motion (sampled with trimesh, independently of FCL);
-* every status and reason code is one of the table in :mod:`fingerplan.codes`.
+* every status and reason code is one of the table in :mod:`fingerplan.codes`;
+* when the plan has fingertip inserts, each insert's STL (beside the plan.json) is a
+  watertight solid of its stated volume inside the kit's blank that keeps its fastening
+  holes and wall, and every part it serves stays out of it at the grasp, while the jaws
+  close and during the descent (sampled, independently of FCL), its contacts on both.
 
 Optional results (a simulation verdict per part, inserts per configuration, stock and cost
 per plan) are checked by the functions registered for their plan.json key in
@@ -56,12 +60,15 @@ class CheckContext:
         Loaded from the plan's files or names.
     meshes : dict or None
         Part meshes given to :func:`check_plan`.
+    directory : Path or None
+        Where the plan.json lies (files it names, such as insert STLs, are beside it).
     """
 
     plan: dict
     kit: Any
     gripper: Any
     meshes: dict | None
+    directory: Path | None = None
 
 
 Check = Callable[[dict, CheckContext], list]
@@ -73,7 +80,15 @@ PART_CHECKS: dict[str, Check] = {}
 CONFIGURATION_CHECKS: dict[str, Check] = {}
 """plan.json key of an optional per-configuration result -> its check."""
 
-PLAN_CHECKS: dict[str, Check] = {}
+
+def _check_inserts(data: dict, context: CheckContext) -> list:
+    """Check the plan's fingertip inserts (:func:`fingerplan.inserts.check_inserts`)."""
+    from fingerplan.inserts import check_inserts
+
+    return check_inserts(data, meshes=context.meshes, directory=context.directory)
+
+
+PLAN_CHECKS: dict[str, Check] = {"inserts": _check_inserts}
 """plan.json key of an optional per-plan result -> its check (given the whole plan)."""
 
 
@@ -105,7 +120,7 @@ def _record(data: dict, key: str, load):
     raise CatalogError(f"the plan's {key} can be found neither at its file nor by name", key)
 
 
-def check_plan(plan, meshes=None, sample: int = 6) -> list:
+def check_plan(plan, meshes=None, sample: int = 6, directory=None) -> list:
     """Verify a plan; return the problems found (an empty list means it is sound).
 
     Parameters
@@ -116,6 +131,8 @@ def check_plan(plan, meshes=None, sample: int = 6) -> list:
         part's file is read (parts whose file cannot be read get no mesh checks).
     sample : int
         Sample points per box edge for the collision re-check.
+    directory : path, optional
+        Where the files the plan names lie (insert STLs); by default beside the plan.json.
 
     Returns
     -------
@@ -131,7 +148,10 @@ def check_plan(plan, meshes=None, sample: int = 6) -> list:
     except FingerplanError as error:
         return [str(error)]
     settings = data["settings"]
-    context = CheckContext(data, kit, gripper, meshes)
+    if directory is None and isinstance(plan, (str, Path)):
+        directory = Path(plan).parent
+    directory = None if directory is None else Path(directory)
+    context = CheckContext(data, kit, gripper, meshes, directory)
     if not known(PlanStatus, data.get("status")):
         problems.append(f"unknown plan status {data.get('status')!r}")
     configs = {c["id"]: c for c in data["configurations"]}

@@ -13,7 +13,7 @@ import logging
 import sys
 
 from fingerplan.model import DEFAULT_GRIPPER, DEFAULT_KIT, FingerplanError, Settings
-from fingerplan.model.settings import UNITS_TO_MM
+from fingerplan.model.settings import INSERT_MODES, UNITS_TO_MM
 
 EXIT_OK, EXIT_PARTIAL, EXIT_USAGE = 0, 1, 2
 
@@ -115,9 +115,7 @@ def _add_part_options(p) -> None:
 def _add_solver_options(p, time_help: str) -> None:
     p.add_argument("--time-limit", type=float, default=DEFAULTS.time_limit, help=time_help)
     p.add_argument("--workers", type=int, default=DEFAULTS.workers, help="CP-SAT search workers")
-    p.add_argument(
-        "--seed", type=int, default=DEFAULTS.seed, help="seed of every random choice"
-    )
+    p.add_argument("--seed", type=int, default=DEFAULTS.seed, help="seed of every random choice")
 
 
 def _add_plan_options(p) -> None:
@@ -137,6 +135,20 @@ def _add_plan_options(p) -> None:
         "--executor",
         default="local",
         help="where parts are prepared: local, processes[:N], dask-local[:N], dask://HOST:PORT",
+    )
+    p.add_argument(
+        "--inserts",
+        default=DEFAULTS.inserts,
+        choices=list(INSERT_MODES),
+        help="fingertip inserts shaped to the parts: never (the pads), where-needed (parts "
+        "the pads hold with less margin than --insert-margin), always (every configuration)",
+    )
+    p.add_argument(
+        "--insert-margin",
+        type=float,
+        default=DEFAULTS.insert_margin,
+        help="with --inserts where-needed: a part whose pad grasp needs more than this share "
+        "of the gripper's force gets an insert",
     )
     p.add_argument(
         "--model",
@@ -161,6 +173,8 @@ def _settings(args):
         "time_limit": getattr(args, "time_limit", DEFAULTS.time_limit),
         "workers": getattr(args, "workers", DEFAULTS.workers),
         "seed": getattr(args, "seed", DEFAULTS.seed),
+        "inserts": getattr(args, "inserts", DEFAULTS.inserts),
+        "insert_margin": getattr(args, "insert_margin", DEFAULTS.insert_margin),
     }
     weights = getattr(args, "weights", None)
     if weights is not None:
@@ -345,7 +359,12 @@ def cmd_plan(args) -> int:
         if args.json == "-":
             sys.stdout.write(plan.to_json())
         else:
+            from pathlib import Path
+
+            from fingerplan.outputs import write_insert_stls
+
             atomic_write(args.json, plan.to_json())
+            write_insert_stls(plan, Path(args.json).parent)
     if args.out:
         from fingerplan.outputs import write_outputs
 
@@ -533,7 +552,7 @@ def cmd_check(args) -> int:
         raise InputError(f"cannot read the plan: {error.strerror}", str(path)) from None
     except ValueError as error:
         raise InputError(f"not a plan.json: {error}", str(path)) from None
-    problems = check_plan(data)
+    problems = check_plan(data, directory=path.parent)
     if args.json:
         _print_json({"plan": str(path), "sound": not problems, "problems": problems})
     elif problems:

@@ -60,7 +60,5 @@ def plan_family(
         Every part is accounted for: gripped, ungrippable (with reasons) or failed.
     """
     problem = Problem.build(gripper, kit, settings, model)
-    prepared = prepare(
-        problem, parts, executor=executor, poses=poses, stop=stop, progress=progress
-    )
+    prepared = prepare(problem, parts, executor=executor, poses=poses, stop=stop, progress=progress)
     return plan(problem, prepared, Cover(), stop=stop, solver_progress=solver_progress)

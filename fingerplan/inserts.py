@@ -60,6 +60,7 @@ __all__ = [
     "slice_grasp",
     "configuration_frames",
     "design_inserts",
+    "plan_inserts",
     "write_inserts",
     "check_inserts",
 ]
@@ -540,7 +541,13 @@ def _settings(data) -> Settings:
 
 
 def design_inserts(
-    plan, meshes=None, *, kit=None, settings: Settings | None = None
+    plan,
+    meshes=None,
+    *,
+    kit=None,
+    gripper=None,
+    settings: Settings | None = None,
+    where_needed: bool = False,
 ) -> InsertDesign:
     """Design the inserts of an existing plan.
 
@@ -552,8 +559,15 @@ def design_inserts(
         file is read.
     kit : Kit or str, optional
         The kit with its insert blank; by default the plan's kit.
+    gripper : Gripper or str, optional
+        By default the plan's gripper.
     settings : Settings, optional
         By default the plan's own.
+    where_needed : bool
+        Only for the parts whose pad grasp needs more than ``settings.insert_margin`` of
+        the gripper's largest force, and only where the insert holds them with less force
+        than the pads (the others keep their pads, with the reason); by default for every
+        gripped part.
 
     Returns
     -------
@@ -568,7 +582,7 @@ def design_inserts(
     data = _read_plan(plan)
     settings = settings or _settings(data)
     kit = load_kit(kit or data["kit"].get("file") or data["kit"]["name"])
-    gripper = load_gripper(data["gripper"].get("file") or data["gripper"]["name"])
+    gripper = load_gripper(gripper or data["gripper"].get("file") or data["gripper"]["name"])
     if kit.tip.insert is None:
         raise InputError(
             f"kit {kit.name}'s fingertip {kit.tip.name} declares no insert: add a [tip.insert] "
@@ -583,6 +597,16 @@ def design_inserts(
         solo = []
         for name in config["parts"]:
             part = next(p for p in data["parts"] if p["name"] == name)
+            pad_force = part["grasp"].get("required_force")
+            pad_force = float("inf") if pad_force is None else float(pad_force)
+            limit = settings.insert_margin * gripper.force_max
+            if where_needed and pad_force <= limit:
+                report[name] = _pads(
+                    cid,
+                    f"its pads hold it with {pad_force:.1f} N, within {settings.insert_margin:g} "
+                    f"of the gripper's {gripper.force_max:g} N",
+                )
+                continue
             mesh = meshes.get(name)
             if isinstance(mesh, str) or mesh is None:
                 report[name] = _pads(cid, f"the part file cannot be read: {mesh}")
@@ -603,7 +627,13 @@ def design_inserts(
                 center_of_mass=part["center_of_mass"],
                 torque_scale=float(part["grasp"]["torque_scale"]),
             )
-            if result.ok:
+            if result.ok and where_needed and result.quality.required_force >= pad_force:
+                report[name] = _pads(
+                    cid,
+                    f"an insert would need {result.quality.required_force:.1f} N, no less than "
+                    f"its pads' {pad_force:.1f} N",
+                )
+            elif result.ok:
                 solo.append(result)
             else:
                 report[name] = _pads(cid, result.reason)
@@ -617,6 +647,58 @@ def design_inserts(
         inserts += pairs
         groups[cid] = {"pairs": len(pairs) // 2, "proven": bool(proven)}
     return InsertDesign(tuple(inserts), report, groups, time.perf_counter() - start)
+
+
+def plan_inserts(plan):
+    """Return a plan with the inserts its settings ask for (``settings.inserts``).
+
+    ``never`` returns the plan unchanged. ``always`` designs inserts for every gripped
+    part, ``where-needed`` for the parts its pads hold with less margin than
+    ``settings.insert_margin`` (:func:`design_inserts`). The configurations and the parts'
+    pad grips stay as the cover chose them: each configuration gets the fewest insert pairs
+    that serve the parts given inserts, and a part an insert cannot serve keeps its pads,
+    with the reason. The STL files are named ``insert-<id>.stl`` and are written beside the
+    plan.json (:func:`fingerplan.outputs.write_insert_stls`).
+
+    Parameters
+    ----------
+    plan : Plan
+
+    Returns
+    -------
+    Plan
+    """
+    from dataclasses import replace
+
+    mode = plan.settings.inserts
+    if mode == "never" or not plan.configurations:
+        return plan
+    if plan.kit.tip.insert is None:
+        raise InputError(
+            f"--inserts {mode}: kit {plan.kit.name}'s fingertip {plan.kit.tip.name} declares "
+            "no insert: add a [tip.insert] table to the kit file",
+            "--inserts",
+        )
+    meshes = {}
+    for part in plan.parts:
+        view = plan.scenes.get(part.name)
+        if part.grip is None or view is None:
+            continue
+        gripper_to_file = np.linalg.inv(part.grip.part_to_gripper)
+        vertices = trimesh.transform_points(view["vertices"], gripper_to_file)
+        meshes[part.name] = trimesh.Trimesh(vertices, view["faces"], process=False)
+    design = design_inserts(
+        plan.to_dict(timings=False),
+        meshes,
+        kit=plan.kit,
+        gripper=plan.gripper,
+        settings=plan.settings,
+        where_needed=mode == "where-needed",
+    )
+    named = tuple(_with_file(i, f"insert-{i.id}.stl") for i in design.inserts)
+    design = InsertDesign(named, design.parts, design.groups, design.seconds)
+    timings = {**plan.timings, "inserts": design.seconds}
+    return replace(plan, inserts=design, timings=timings)
 
 
 def _pads(configuration, reason) -> InsertOutcome:
@@ -674,8 +756,7 @@ def _cut_pairs(cid, partition, solo, frames, kit, gripper, settings, report) -> 
                         contact_points=trimesh.transform_points(
                             quality.contacts.points[pick], rest_to_gripper
                         ),
-                        contact_normals=quality.contacts.normals[pick]
-                        @ rest_to_gripper[:3, :3].T,
+                        contact_normals=quality.contacts.normals[pick] @ rest_to_gripper[:3, :3].T,
                         quality=quality,
                     )
                 )
@@ -824,6 +905,9 @@ def check_inserts(plan, meshes=None, directory=None, samples: int = 5, edge: flo
     for entry in data.get("inserts", []):
         where = f"insert {entry.get('id')}"
         path = base / entry.get("file", "")
+        if not path.is_file():
+            problems.append(f"{where}: its STL {path} is not there")
+            continue
         try:
             mesh = trimesh.load_mesh(path, file_type="stl", process=True)
         except (OSError, ValueError) as error:

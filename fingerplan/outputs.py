@@ -13,7 +13,13 @@ from pathlib import Path
 
 from fingerplan.model import InputError
 
-__all__ = ["atomic_write", "render_configuration", "write_outputs"]
+__all__ = [
+    "atomic_write",
+    "render_configuration",
+    "render_inserts",
+    "write_insert_stls",
+    "write_outputs",
+]
 
 log = logging.getLogger(__name__)
 
@@ -72,6 +78,90 @@ def render_configuration(plan, config_id: str, views=("front", "iso")) -> tuple[
     return renders, scene.export(file_type="glb")
 
 
+def write_insert_stls(plan, directory) -> list:
+    """Write one STL per fingertip insert of a plan (its ``file``, in the fingertip's frame).
+
+    Returns
+    -------
+    list of Path
+    """
+    if plan.inserts is None:
+        return []
+    directory = Path(directory)
+    return [
+        atomic_write(directory / insert.file, insert.mesh.export(file_type="stl"))
+        for insert in plan.inserts.inserts
+    ]
+
+
+INSERT_COLOR = (0.25, 0.65, 0.45, 1.0)
+PART_COLOR = (0.96, 0.59, 0.16, 1.0)
+RENDER_STEP = 0.5
+"""Raster step of the insert surfaces drawn in the report, mm (the STL keeps its own)."""
+
+
+def _render_surface(insert, tip_to_gripper):
+    """Return the insert's face and block on a coarse raster, in G (triangles)."""
+    import numpy as np
+    import trimesh
+
+    from fingerplan.geometry import heightfield as hf
+
+    local = insert.mesh.copy()
+    local.apply_transform(np.linalg.inv(insert.insert_to_tip))  # into I
+    lo, hi = local.bounds
+    grid = hf.raster(lo, hi, RENDER_STEP, 96)
+    # The top seen from +z: the lowest point of the mesh turned upside down.
+    flipped = local.vertices * [1.0, 1.0, -1.0]
+    depth, _face = hf.depth_map(flipped, local.faces[:, ::-1], grid)
+    top = np.where(np.isfinite(depth), -depth, lo[2] + 1e-3)
+    vertices, faces = hf.heightfield_mesh(np.maximum(top, lo[2] + 1e-3), grid, bottom=lo[2])
+    mesh = trimesh.Trimesh(vertices, faces, process=False)
+    mesh.apply_transform(np.asarray(tip_to_gripper) @ insert.insert_to_tip)
+    return mesh.triangles
+
+
+def render_inserts(plan, view: str = "iso") -> dict:
+    """Render each insert pair of a plan with the first part it serves, at that part's grasp.
+
+    Returns
+    -------
+    dict
+        ``{pair: PNG bytes}``.
+    """
+    import numpy as np
+    import trimesh
+
+    from fingerplan.geometry.scene import G_TO_VIEW
+    from fingerplan.report.render import render_png
+
+    if plan.inserts is None:
+        return {}
+    pairs: dict = {}
+    for insert in plan.inserts.inserts:
+        pairs.setdefault(insert.pair, []).append(insert)
+    out = {}
+    for pair, inserts in pairs.items():
+        name = inserts[0].served[0].part
+        view_data = plan.scenes.get(name)
+        triangles, colors = [], []
+        for insert in inserts:
+            served = next(s for s in insert.served if s.part == name)
+            tri = _render_surface(insert, served.tip_to_gripper)
+            triangles.append(tri)
+            colors.append(np.tile(INSERT_COLOR, (len(tri), 1)))
+        if view_data is not None:
+            tri = view_data["vertices"][view_data["faces"]]
+            triangles.append(tri)
+            colors.append(np.tile(PART_COLOR, (len(tri), 1)))
+        # The configuration renders' y-up view, the gripper on top.
+        tri = trimesh.transform_points(np.concatenate(triangles).reshape(-1, 3), G_TO_VIEW)
+        tri = tri.reshape(-1, 3, 3)
+        title = f"{pair}: " + ", ".join(inserts[0].parts)
+        out[pair] = render_png(tri, np.concatenate(colors), view, title=title)
+    return out
+
+
 def write_outputs(plans, out_dir, *, stem="plan", renders=True, report_title=None) -> dict:
     """Write plan JSON files, the report and, with ``renders``, GLB scenes and PNGs.
 
@@ -88,14 +178,15 @@ def write_outputs(plans, out_dir, *, stem="plan", renders=True, report_title=Non
     Returns
     -------
     dict
-        ``{"plans": [...], "report": path, "scenes": [...], "images": [...]}``.
+        ``{"plans": [...], "report": path, "scenes": [...], "images": [...], "stls": [...]}``
+        (one STL per fingertip insert, when the plan has inserts).
     """
     from fingerplan.plan import plan_json
     from fingerplan.report.html import report_html
 
     plans = plans if isinstance(plans, (list, tuple)) else [plans]
     out_dir = Path(out_dir)
-    written: dict = {"plans": [], "scenes": [], "images": []}
+    written: dict = {"plans": [], "scenes": [], "images": [], "stls": []}
     all_renders, dicts = [], []
     for plan in plans:
         suffix = "" if len(plans) == 1 else f"-{plan.gripper.name}"
@@ -113,6 +204,16 @@ def write_outputs(plans, out_dir, *, stem="plan", renders=True, report_title=Non
                 base = f"{config.id}{suffix}"
                 written["scenes"].append(atomic_write(out_dir / f"{base}.glb", glb))
                 written["images"].append(atomic_write(out_dir / f"{base}.png", views["iso"]))
+        written["stls"] += write_insert_stls(plan, out_dir)
+        if renders and plan.inserts is not None:
+            try:
+                for pair, png in render_inserts(plan).items():
+                    pictures[f"insert:{pair}"] = {"iso": png}
+                    written["images"].append(
+                        atomic_write(out_dir / f"insert-{pair}{suffix}.png", png)
+                    )
+            except ImportError as error:
+                log.warning("insert renders skipped (%s); install fingerplan[viz]", error)
         all_renders.append(pictures)
         dicts.append(data)
     page = report_html(dicts, all_renders, title=report_title)

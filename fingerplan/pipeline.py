@@ -461,9 +461,7 @@ def candidate_stage(
                     reason[rows] = _TABLE
                     continue
                 variant = GraspVariant(g, float(slide), moved, quality)
-                here = place(
-                    chains.subset(rows), variant_frame(grasps, variant), gripper, settings
-                )
+                here = place(chains.subset(rows), variant_frame(grasps, variant), gripper, settings)
                 reason[rows] = here.reason
                 local = np.arange(len(rows))
             keep = here.reason[local] == 0

@@ -276,9 +276,7 @@ def prepare(
     timings["grasps"] = sum(s.seconds.get("total", 0.0) for s in stages)
     if with_candidates:
         timings["candidates"] = sum(c.seconds for c in candidates if c is not None)
-    return Prepared(
-        tuple(stages), tuple(candidates) if with_candidates else None, timings, started
-    )
+    return Prepared(tuple(stages), tuple(candidates) if with_candidates else None, timings, started)
 
 
 R = TypeVar("R", covariant=True)
@@ -353,9 +351,7 @@ class Rank:
         independent = config_set.checks.counts()
         t = time.perf_counter()
         if cand is not None:
-            pool = CandidatePool(
-                [stage], [cand], chains, problem.gripper, problem.settings
-            )
+            pool = CandidatePool([stage], [cand], chains, problem.gripper, problem.settings)
             ranked, dependent = rank_configurations(
                 stage, cand, chains, VerifierChain(pool, problem.verifiers)
             )
@@ -409,6 +405,10 @@ def plan(
     """
     result = goal.run(problem, prepared, stop, solver_progress)
     if isinstance(result, Plan):
+        if problem.settings.inserts != "never":
+            from fingerplan.inserts import plan_inserts
+
+            result = plan_inserts(result)  # type: ignore[assignment]
         timings = {**prepared.timings, **result.timings}
         timings["total"] = time.perf_counter() - prepared.started
         interrupted = result.interrupted or (stop is not None and stop.requested)

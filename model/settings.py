@@ -13,9 +13,12 @@ from dataclasses import dataclass, field
 from .errors import InputError
 from .utility import DEFAULT_WEIGHTS, Weights
 
-__all__ = ["Settings", "UNITS_TO_MM"]
+__all__ = ["Settings", "UNITS_TO_MM", "INSERT_MODES"]
 
 UNITS_TO_MM = {"mm": 1.0, "cm": 10.0, "m": 1000.0, "in": 25.4}
+
+INSERT_MODES = ("never", "where-needed", "always")
+"""When a plan gets fingertip inserts shaped to its parts (``Settings.inserts``)."""
 
 
 @dataclass(frozen=True, eq=False, slots=True)
@@ -58,6 +61,13 @@ class Settings:
         (the measured error is reported with the part's repairs).
     max_load_faces : int
         A part mesh with more faces is refused before it is parsed (memory cap).
+    inserts : {"never", "where-needed", "always"}
+        Fingertip inserts shaped to the parts: never (the pads alone, as in the paper),
+        where the pads hold a part weakly (see ``insert_margin``), or for every
+        configuration's parts.
+    insert_margin : float
+        With ``where-needed``, a part gets an insert when its pad grasp needs more than this
+        share of the gripper's largest force.
     """
 
     units: str = "mm"
@@ -76,6 +86,8 @@ class Settings:
     seed: int = 0
     max_faces: int = 200_000
     max_load_faces: int = 5_000_000
+    inserts: str = "never"
+    insert_margin: float = 0.5
 
     def __post_init__(self):
         if self.units not in UNITS_TO_MM:
@@ -118,6 +130,20 @@ class Settings:
             raise InputError(
                 f"max_configs must be an integer >= 1, got {self.max_configs!r}", "max_configs"
             )
+        if self.inserts not in INSERT_MODES:
+            raise InputError(
+                f"inserts must be one of {', '.join(INSERT_MODES)}, got {self.inserts!r}",
+                "inserts",
+            )
+        margin = self.insert_margin
+        if (
+            isinstance(margin, bool)
+            or not isinstance(margin, (int, float))
+            or not (0 < margin <= 1)
+        ):
+            raise InputError(
+                f"insert_margin must be a number in (0, 1], got {margin!r}", "insert_margin"
+            )
         if not isinstance(self.weights, Weights):
             object.__setattr__(self, "weights", Weights(self.weights))
 
@@ -131,7 +157,13 @@ class Settings:
         return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict:
-        """Return the settings as a JSON-ready dict."""
+        """Return the settings as a JSON-ready dict.
+
+        Without inserts (``inserts="never"``) the insert settings are left out, so that
+        such a plan's settings read as they did before inserts existed.
+        """
         out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
         out["weights"] = dict(self.weights.values)
+        if self.inserts == "never":
+            del out["inserts"], out["insert_margin"]
         return out

@@ -143,6 +143,50 @@ def _title(plan: dict) -> str:
     return f"fingerplan: {len(parts)} parts, {gripper}, kit {kit}"
 
 
+def _inserts_section(plan: dict, cid: str, renders: dict) -> list:
+    """Return the HTML of a configuration's fingertip inserts (none: nothing)."""
+    inserts = [i for i in plan.get("inserts", []) if i.get("configuration") == cid]
+    outcomes = [o for o in plan.get("insert_parts", []) if o.get("configuration") == cid]
+    if not inserts and not outcomes:
+        return []
+    out = ["<p>Fingertip inserts (STL files in the fingertip's frame):</p>"]
+    rows = []
+    for i in inserts:
+        areas = ", ".join(
+            f"{s['part']} {s.get('contact_area', 0):.0f} mm²" for s in i.get("served", [])
+        )
+        rows.append(
+            [
+                html.escape(i["id"]),
+                html.escape(i.get("file", "")),
+                _fmt(i.get("volume"), 0),
+                _fmt(1000 * i.get("mass", 0.0), 1),
+                html.escape(areas),
+            ]
+        )
+    if rows:
+        out.append(
+            _table(["insert", "file", "volume mm³", "mass g", "contact per part"], rows, (2, 3))
+        )
+    pads = [o for o in outcomes if o.get("status") != "insert"]
+    if pads:
+        out.append(
+            _table(
+                ["part", "keeps its pads because"],
+                [[html.escape(o["part"]), html.escape(o.get("reason", ""))] for o in pads],
+            )
+        )
+    pairs = sorted({i["pair"] for i in inserts})
+    pics = [renders.get(f"insert:{pair}", {}).get("iso") for pair in pairs]
+    if any(pics):
+        out.append("<div class='renders'>")
+        for pair, png in zip(pairs, pics, strict=True):
+            if png:
+                out.append(_img(png, f"insert pair {pair}"))
+        out.append("</div>")
+    return out
+
+
 def _section(plan: dict, renders: dict, number: int) -> list:
     """Return the HTML of one plan, as a list of fragments."""
     objective = plan.get("objective", {})
@@ -213,6 +257,7 @@ def _section(plan: dict, renders: dict, number: int) -> list:
                 f"<p class='muted'>Module changes from the previous configuration: "
                 f"{c['changes_from_previous']}</p>"
             )
+        out += _inserts_section(plan, cid, renders)
         served = by_id.get(cid, [])
         score_rows = []
         for p in served:
