@@ -26,7 +26,7 @@ from __future__ import annotations
 import json
 import logging
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import manifold3d as m3
@@ -72,6 +72,9 @@ CONTACTS_PER_FINGER = 6
 
 KEEP_FRACTION = 0.5
 """A part keeps enough contact on a shared insert with this share of its own contact area."""
+
+IMPROVEMENT = 0.99
+"""With where-needed, an insert must hold a part with at most this share of its pads' force."""
 
 MAX_SEARCH_NODES = 20_000
 """Partitions tried when splitting a configuration's parts into the fewest insert pairs."""
@@ -165,6 +168,9 @@ class PartInsert:
     center_of_mass : (3,) float
         Resting frame, mm.
     seconds : float
+    force_limit : float
+        An insert grasp of the part must need less force than this, N (where-needed:
+        a little less than its pads' grasp; otherwise no limit).
     """
 
     name: str
@@ -180,6 +186,7 @@ class PartInsert:
     torque_scale: float = 1.0
     center_of_mass: np.ndarray = field(default_factory=lambda: np.zeros(3))
     seconds: float = 0.0
+    force_limit: float = float("inf")
 
     @property
     def contact_area(self) -> np.ndarray:
@@ -460,7 +467,8 @@ class _Sharing:
                 break
             patches.append(patch.subset(~lost))
         if ok and killers:
-            ok = not isinstance(_rate(patches, part.grasp, part, self.gripper, self.settings), str)
+            rated = _rate(patches, part.grasp, part, self.gripper, self.settings)
+            ok = not isinstance(rated, str) and rated.required_force < part.force_limit
         self.cache[key] = ok
         return ok
 
@@ -627,7 +635,9 @@ def design_inserts(
                 center_of_mass=part["center_of_mass"],
                 torque_scale=float(part["grasp"]["torque_scale"]),
             )
-            if result.ok and where_needed and result.quality.required_force >= pad_force:
+            if where_needed:
+                result = replace(result, force_limit=IMPROVEMENT * pad_force)
+            if result.ok and result.quality.required_force >= result.force_limit:
                 report[name] = _pads(
                     cid,
                     f"an insert would need {result.quality.required_force:.1f} N, no less than "
@@ -797,6 +807,8 @@ def _cut_group(group, solo, spec, holes, gripper, settings):
             for k in range(2)
         ]
         quality = _rate(patches, part.grasp, part, gripper, settings)
+        if not isinstance(quality, str) and quality.required_force >= part.force_limit:
+            quality = "on the shared insert it needs no less force than on its pads"
         results[j] = quality if isinstance(quality, str) else (patches, quality)
     return shaped, results
 
