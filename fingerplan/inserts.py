@@ -728,6 +728,18 @@ def _cut_pairs(cid, partition, solo, frames, kit, gripper, settings, report) -> 
     while queue:
         group = queue.pop(0)
         shaped, results = _cut_group(group, solo, spec, holes, gripper, settings)
+        if not isinstance(shaped, str):
+            # The printable solids: where one cannot be built (a failed boolean), the
+            # group's parts keep their pads, with the reason.
+            try:
+                for k in range(2):
+                    shaped[k].mesh  # noqa: B018 (builds the solid)
+            except ValueError as error:
+                reason = f"the {FINGERS[k]} insert cannot be built: {error}"
+                results = {j: reason for j in group}
+                if len(group) > 1:
+                    queue = [[j] for j in group] + queue
+                    continue
         failed = [j for j, r in results.items() if isinstance(r, str)]
         if failed and len(group) > 1:
             keep = [j for j in group if j not in failed]

@@ -342,3 +342,38 @@ def test_sampled_check_finds_a_part_entering_an_insert(tmp_path):
     problems = check_inserts(written["plan"])
     assert any("enters the insert at the grasp" in p for p in problems), problems
     assert any("enters the insert closing" in p for p in problems), problems
+
+
+def test_blank_too_small_for_the_contact_is_reported():
+    from dataclasses import replace
+
+    spec = KIT.tip.insert
+    tiny = InsertSpec(
+        size=[1.2, 1.2, spec.thickness],
+        keepouts=np.zeros((0, 4)),
+        min_wall=spec.min_wall,
+        clearance=spec.clearance,
+        density=spec.density,
+    )
+    kit = replace(KIT, tip=replace(KIT.tip, insert=tiny))
+    mesh = cone(0)
+    height = float(mesh.bounds[1, 2] + mesh.bounds[0, 2]) / 2
+    grasp = slice_grasp(mesh, height, _chains(), GRIPPER, 0.6)
+    result = design_part_insert(
+        "cone",
+        mesh,
+        grasp["part_to_gripper"],
+        np.eye(4),
+        grasp["jaw_x"],
+        grasp["pre_grasp_jaw_x"],
+        grasp["width"],
+        configuration_frames(kit, RIGHT),
+        kit,
+        GRIPPER,
+        SETTINGS,
+        mass=0.05,
+        center_of_mass=mesh.center_mass,
+        torque_scale=30.0,
+    )
+    assert not result.ok
+    assert "touches the part over" in result.reason, result.reason
