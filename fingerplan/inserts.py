@@ -44,7 +44,7 @@ from fingerplan.model import (
     load_kit,
 )
 from fingerplan.quality import GraspQuality
-from fingerplan.results import Insert, InsertDesign, InsertOutcome, ServedPart
+from fingerplan.results import Insert, InsertDesign, InsertOutcome, Plan, ServedPart
 from fingerplan.solvers.epsilon import epsilon_bracket
 from fingerplan.solvers.holding import holding_check
 
@@ -195,17 +195,18 @@ class PartInsert:
 
 
 def _contacts(patches, grasp, rest_to_gripper, mu, count) -> Contacts | None:
-    points, normals, sides = [], [], []
+    point_sets, normal_sets, side_sets = [], [], []
     gripper_to_rest = np.linalg.inv(rest_to_gripper)
     for k, patch in enumerate(patches):
         if not len(patch.points):
             return None
         pick = ig.select_contacts(patch.points, patch.normals, count, 5.0)
         insert_to_rest = gripper_to_rest @ grasp.insert_to_gripper[k]
-        points.append(trimesh.transform_points(patch.points[pick], insert_to_rest))
-        normals.append(-patch.normals[pick] @ insert_to_rest[:3, :3].T)
-        sides.append(np.full(len(pick), k))
-    points, normals, sides = np.vstack(points), np.vstack(normals), np.concatenate(sides)
+        point_sets.append(trimesh.transform_points(patch.points[pick], insert_to_rest))
+        normal_sets.append(-patch.normals[pick] @ insert_to_rest[:3, :3].T)
+        side_sets.append(np.full(len(pick), k))
+    points, normals = np.vstack(point_sets), np.vstack(normal_sets)
+    sides = np.concatenate(side_sets)
     normals /= np.linalg.norm(normals, axis=1, keepdims=True)
     n = len(points)
     return Contacts(points, normals, np.full(n, float(mu)), np.zeros(n), sides)
@@ -219,6 +220,8 @@ def _rate(patches, grasp, part: PartInsert, gripper, settings) -> GraspQuality |
                 f"less than {MIN_CONTACT_AREA:g}"
             )
     contacts = _contacts(patches, grasp, part.rest_to_gripper, settings.mu, CONTACTS_PER_FINGER)
+    if contacts is None:
+        return "an insert does not touch the part"
     quality = insert_quality(
         contacts, part.center_of_mass, part.torque_scale, part.mass, gripper.force_max, settings
     )
@@ -637,10 +640,15 @@ def design_inserts(
             )
             if where_needed:
                 result = replace(result, force_limit=IMPROVEMENT * pad_force)
-            if result.ok and result.quality.required_force >= result.force_limit:
+            if (
+                result.ok
+                and result.quality is not None
+                and result.quality.required_force >= result.force_limit
+            ):
                 report[name] = _pads(
                     cid,
-                    f"an insert would need {result.quality.required_force:.1f} N, no less than "
+                    f"an insert would need {result.quality.required_force:.1f} N, less than 1% "
+                    "below "
                     f"its pads' {pad_force:.1f} N",
                 )
             elif result.ok:
@@ -659,7 +667,7 @@ def design_inserts(
     return InsertDesign(tuple(inserts), report, groups, time.perf_counter() - start)
 
 
-def plan_inserts(plan):
+def plan_inserts(plan: Plan) -> Plan:
     """Return a plan with the inserts its settings ask for (``settings.inserts``).
 
     ``never`` returns the plan unchanged. ``always`` designs inserts for every gripped
@@ -1108,9 +1116,10 @@ def _samples(mesh: trimesh.Trimesh, lo, hi, edge: float) -> np.ndarray:
     if not keep.any():
         return np.zeros((0, 3))
     sub = mesh.submesh([np.flatnonzero(keep)], append=True)
+    assert isinstance(sub, trimesh.Trimesh)
     count = int(min(MAX_CHECK_SAMPLES, max(1, np.ceil(sub.area / edge**2))))
     points, _faces = trimesh.sample.sample_surface(sub, count, seed=0)
-    vertices = sub.vertices
+    vertices = np.asarray(sub.vertices)
     if len(vertices) > count:  # a fine mesh: as many of its vertices as samples
         vertices = vertices[np.random.default_rng(0).choice(len(vertices), count, replace=False)]
     return np.vstack([points, vertices])

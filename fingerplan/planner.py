@@ -405,12 +405,13 @@ def plan(
     """
     result = goal.run(problem, prepared, stop, solver_progress)
     if isinstance(result, Plan):
+        planned: Plan = result
         if problem.settings.inserts != "never":
             from fingerplan.inserts import plan_inserts
 
-            result = plan_inserts(result)  # type: ignore[assignment]
-        timings = {**prepared.timings, **result.timings}
+            planned = plan_inserts(planned)
+        timings = {**prepared.timings, **planned.timings}
         timings["total"] = time.perf_counter() - prepared.started
-        interrupted = result.interrupted or (stop is not None and stop.requested)
-        result = replace(result, timings=timings, interrupted=interrupted)  # type: ignore[assignment]
+        interrupted = planned.interrupted or (stop is not None and stop.requested)
+        result = replace(planned, timings=timings, interrupted=interrupted)  # type: ignore[assignment]
     return result

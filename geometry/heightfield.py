@@ -461,7 +461,8 @@ def heightfield_mesh(height: np.ndarray, grid: Raster, bottom: float = 0.0):
     top = np.stack([x, y, height], axis=-1).reshape(-1, 3)
     idx = np.arange(ny * nx).reshape(ny, nx)
     covered = np.zeros((ny - 1, nx - 1), dtype=bool)
-    fans, centres = [], []
+    fans: list[np.ndarray] = []
+    centres: list[np.ndarray] = []
     for size in FAN_BLOCKS:
         blocks = _planar_blocks(height, size, covered)
         if not len(blocks):
@@ -508,8 +509,8 @@ def heightfield_mesh(height: np.ndarray, grid: Raster, bottom: float = 0.0):
         [np.stack([upper, lower, lower[nxt]], 1), np.stack([upper, lower[nxt], upper[nxt]], 1)]
     )
     # The bottom: a fan from its centre, seen from below (clockwise from above).
-    centre = base + m
-    bottom_faces = np.stack([np.full(m, centre), lower[nxt], lower], 1)
+    middle = base + m
+    bottom_faces = np.stack([np.full(m, middle), lower[nxt], lower], 1)
     centre_vertex = np.array([[grid.xs.mean(), grid.ys.mean(), bottom]])
     vertices = np.vstack([top, bottom_vertices, centre_vertex])
     return vertices, np.vstack([top_faces, side, bottom_faces]).astype(np.int64)

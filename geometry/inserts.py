@@ -238,6 +238,8 @@ def insert_frames(tip: Fingertip, tip_rotation, tip_origin) -> InsertFrames:
 def keepouts_in_insert(tip: Fingertip) -> np.ndarray:
     """Return the blank's holes in I as ``(x, y, radius, depth)`` rows, (k, 4), mm."""
     spec = tip.insert
+    if spec is None:
+        return np.zeros((0, 4))
     x_axis = tip.pad_axes[0].astype(float)
     y_axis = np.cross(tip.pad_normal.astype(float), x_axis)
     out = np.zeros((len(spec.keepouts), 4))
