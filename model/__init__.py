@@ -3,7 +3,7 @@
 from .catalog import DEFAULT_GRIPPER, DEFAULT_KIT, list_catalog, load_gripper, load_kit
 from .constants import GRAVITY, TOLERANCES, Tolerances
 from .errors import CatalogError, FingerplanError, InputError, SolverError
-from .records import Configuration, Fingertip, Gripper, Kit, Module
+from .records import Configuration, Fingertip, Gripper, InsertSpec, Kit, Module
 from .sequences import EMPTY, SequenceSet, count_sequences, enumerate_sequences
 from .settings import Settings
 from .status import GraspStatus, PartStatus, PlanStatus
@@ -25,6 +25,7 @@ __all__ = [
     "Fingertip",
     "Gripper",
     "InputError",
+    "InsertSpec",
     "Kit",
     "Module",
     "SequenceSet",
