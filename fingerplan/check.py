@@ -328,3 +328,207 @@ def _check_mesh(where, mesh, transform, right, part, config, settings, sample) -
                 problems.append(f"{where}: {side} module {module} meets the part {phase}")
                 break
     return problems
+
+
+# -- shop floor: setup times, stock and cost, schedules, the setup front ----------------------
+
+SECONDS_TOL = 1e-5
+"""Tolerance on recomputed times, s (plan.json rounds to 1e-6)."""
+
+
+def _setup_times(data: dict, context: CheckContext):
+    """Return the changeover times of the plan's setup table, or None and why not."""
+    from fingerplan.model.setup import SetupTable, SetupTimes, check_turnable
+
+    entry = data.get("setup", {}).get("table")
+    if not isinstance(entry, dict):
+        return None, "the plan's setup table is missing"
+    try:
+        table = SetupTable(
+            blocks=entry["blocks"],
+            operations={k: tuple(v) for k, v in entry["operations"].items()},
+            turnable=tuple(tuple(g) for g in entry.get("turnable", [])),
+            bolt_side=entry.get("bolt_side", "+y"),
+            path=entry.get("file", ""),
+        )
+        check_turnable(context.kit, table.turnable)
+    except (KeyError, TypeError, AttributeError) as error:
+        return None, f"the setup table is malformed ({error})"
+    except FingerplanError as error:
+        return None, f"the setup table is refused: {error.message}"
+    return SetupTimes(context.kit, table), ""
+
+
+def _middle(config: dict) -> tuple:
+    return tuple(config["right"][1:-1])
+
+
+def _same_time(change, entry: dict, what: str) -> list:
+    problems = []
+    if abs(float(entry.get("seconds", -1.0)) - change.seconds) > SECONDS_TOL:
+        problems.append(
+            f"{what} takes {change.seconds:.6f} s by the setup table, the plan says "
+            f"{entry.get('seconds')}"
+        )
+    if dict(entry.get("operations", {})) != dict(change.operations):
+        problems.append(f"{what}: its operations are not those the setup table gives")
+    return problems
+
+
+def _check_configuration_setup(config: dict, context: CheckContext) -> list:
+    times, why = _setup_times(context.plan, context)
+    if times is None:
+        return [why]
+    setup = config["setup"]
+    problems = _same_time(times.build(_middle(config)), setup.get("build", {}), "its build")
+    order = [c["id"] for c in context.plan["configurations"]]
+    k = order.index(config["id"])
+    change = setup.get("changeover")
+    if k == 0:
+        if change is not None:
+            problems.append("the first configuration has a changeover")
+        return problems
+    previous = context.plan["configurations"][k - 1]
+    if change is None or change.get("from") != previous["id"]:
+        return [*problems, f"its changeover is not from {previous['id']}, the one before it"]
+    expected = times.changeover(_middle(previous), _middle(config))
+    problems += _same_time(expected, change, f"the changeover from {previous['id']}")
+    steps = [(s.get("finger"), s.get("operation"), s.get("module")) for s in change["steps"]]
+    if steps != [(s.finger, s.operation, s.module) for s in expected.steps]:
+        problems.append(f"the changeover from {previous['id']}: its steps differ")
+    return problems
+
+
+def _check_plan_setup(data: dict, context: CheckContext) -> list:
+    from fingerplan.model.catalog import load_setup
+    from fingerplan.setup_times import ORDER_WEIGHT
+    from fingerplan.solvers.cover import module_changes
+    from fingerplan.solvers.ordering import best_order
+
+    times, why = _setup_times(data, context)
+    if times is None:
+        return [why]
+    setup = data["setup"]
+    problems = []
+    table = setup["table"]
+    file = table.get("file")
+    if file and Path(file).is_file():
+        try:
+            own = load_setup(file)
+        except FingerplanError as error:
+            problems.append(f"its setup file no longer loads: {error}")
+        else:
+            ops = {k: list(v) for k, v in own.operations.items()}
+            if dict(own.blocks) != table["blocks"] or ops != table["operations"]:
+                problems.append(f"the setup table differs from its file {file}")
+    configs = data["configurations"]
+    sequences = [_middle(c) for c in configs]
+    total = sum(
+        times.changeover(a, b).seconds for a, b in zip(sequences, sequences[1:], strict=False)
+    )
+    if abs(total - float(setup.get("seconds", -1.0))) > SECONDS_TOL * max(1, len(configs)):
+        problems.append(
+            f"setup takes {total:.6f} s by the setup table, the plan says {setup.get('seconds')}"
+        )
+    if setup.get("changeovers") != max(0, len(configs) - 1):
+        problems.append("the number of changeovers does not match the configurations")
+    if setup.get("order") == "exact" and len(configs) > 1:
+        index = {c["id"]: i for i, c in enumerate(configs)}
+        names = {m: i for i, m in enumerate(context.kit.names)}
+
+        def cost(a, b):
+            sa, sb = sequences[index[a]], sequences[index[b]]
+            ia, ib = tuple(names[m] for m in sa), tuple(names[m] for m in sb)
+            return times.units(sa, sb) * ORDER_WEIGHT + module_changes(ia, ib)
+
+        given = [c["id"] for c in configs]
+        _, best, _ = best_order(given, cost)
+        along = sum(cost(a, b) for a, b in zip(given, given[1:], strict=False))
+        if along != best:
+            problems.append("the setup order is not the one of least setup time")
+    return problems
+
+
+def _check_stock(data: dict, context: CheckContext) -> list:
+    from fingerplan.stock import stock_of
+
+    configs = []
+    for c in data["configurations"]:
+        try:
+            configs.append(Configuration(context.kit, _middle(c)))
+        except FingerplanError:
+            return []  # the configuration itself is reported broken
+    expected = stock_of(context.kit, configs)
+    stock = data["stock"]
+    problems = []
+    given = {e.get("module"): e for e in stock.get("modules", [])}
+    if set(given) != {i.module for i in expected.items}:
+        problems.append("stock: it lists other modules than the configurations use")
+    for item in expected.items:
+        entry = given.get(item.module, {})
+        counts = (entry.get("right"), entry.get("left"), entry.get("total"))
+        if counts != (item.right, item.left, item.total):
+            problems.append(
+                f"stock of {item.module}: right, left, total {counts}, the configurations "
+                f"need {(item.right, item.left, item.total)}"
+            )
+        if entry.get("kit_per_finger") != item.kit or entry.get("enough") != item.enough:
+            problems.append(f"stock of {item.module}: the kit's count is misstated")
+    if expected.cost is None:
+        if "cost" in stock:
+            problems.append("stock: a cost, but the kit has no prices")
+    elif abs(float(stock.get("cost", -1.0)) - expected.cost) > 1e-6 * max(1.0, expected.cost):
+        problems.append(
+            f"stock: the finger set costs {expected.cost:.6f} {expected.currency} by the kit's "
+            f"prices, the plan says {stock.get('cost')}"
+        )
+    return problems
+
+
+def _check_schedule(data: dict, context: CheckContext) -> list:
+    from fingerplan.schedule import check_schedule
+
+    return check_schedule(data, context.kit, context.gripper)
+
+
+def _check_setup_front(data: dict, context: CheckContext) -> list:
+    from fingerplan.solvers.ordering import best_order
+
+    times, why = _setup_times(data, context)
+    if times is None:
+        return [why]
+    problems = []
+    front = data["setup_front"]
+    for k, point in enumerate(front):
+        stacks = [tuple(right[1:-1]) for right in point.get("configurations", [])]
+
+        def units(a, b, stacks=stacks):
+            return times.units(stacks[a], stacks[b])
+
+        order, _, _ = best_order(range(len(stacks)), units)
+        along = sum(
+            times.changeover(a, b).seconds for a, b in zip(stacks, stacks[1:], strict=False)
+        )
+        least = sum(
+            times.changeover(stacks[a], stacks[b]).seconds
+            for a, b in zip(order, order[1:], strict=False)
+        )
+        if abs(along - float(point.get("setup_seconds", -1))) > SECONDS_TOL * 10:
+            problems.append(f"setup front point {k}: its setup time is not that of its order")
+        if along > least + SECONDS_TOL * 10:
+            problems.append(
+                f"setup front point {k}: its configurations set up quicker in another order"
+            )
+    for a, b in zip(front, front[1:], strict=False):
+        rising = (a["gripped"], a["utility"]) < (b["gripped"], b["utility"])
+        if not (a["setup_seconds"] < b["setup_seconds"] and rising):
+            problems.append("the setup front is not ordered by setup time with rising utility")
+            break
+    return problems
+
+
+CONFIGURATION_CHECKS["setup"] = _check_configuration_setup
+PLAN_CHECKS["setup"] = _check_plan_setup
+PLAN_CHECKS["stock"] = _check_stock
+PLAN_CHECKS["schedule"] = _check_schedule
+PLAN_CHECKS["setup_front"] = _check_setup_front

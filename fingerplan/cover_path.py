@@ -7,6 +7,8 @@ CP-SAT cover asks the :class:`~fingerplan.verify.VerifierChain` about what it pr
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from fingerplan.geometry.kinematics import Chains, finger_boxes, mirror_x
@@ -27,6 +29,7 @@ from fingerplan.results import (
     StageReport,
     UtilityScores,
 )
+from fingerplan.setup_times import changeover_cost, setup_times, with_setup
 from fingerplan.solvers.cover import UTILITY_SCALE, CoverData, module_changes, solve_cover
 from fingerplan.solvers.settings import cover_settings
 from fingerplan.stop import StopRequest
@@ -114,6 +117,9 @@ def solve(
         Its timings hold the cover and each verifier; ``interrupted`` when stopped.
     """
     data, index = cover_data(stages, candidates, chains, settings)
+    times = setup_times(kit)
+    if times is not None:
+        data = replace(data, changeover=changeover_cost(kit, times))
     chain = VerifierChain(CandidatePool(stages, candidates, chains, gripper, settings), verifiers)
 
     def ask(idx):
@@ -137,10 +143,10 @@ def solve(
         stop=stop,
     )
     plan = assemble(kit, gripper, settings, chains, stages, candidates, data, index, cover, chain)
+    if times is not None:
+        plan = with_setup(plan, times)
     timings = {"cover": cover.solve_seconds, **chain.seconds}
     stopped = bool(cover.stopped or (stop is not None and stop.requested))
-    from dataclasses import replace
-
     return replace(plan, timings=timings, interrupted=stopped)
 
 

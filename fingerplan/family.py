@@ -27,6 +27,7 @@ def plan_family(
     solver_progress=None,
     model: str = "auto",
     stop: StopRequest | None = None,
+    setup=None,
 ) -> Plan:
     """Plan the fewest finger configurations that grip a part family with the best utility.
 
@@ -53,13 +54,16 @@ def plan_family(
     stop : StopRequest, optional
         Once requested (the command line's Ctrl-C), the run finishes with what it has: the
         best plan found so far, marked ``interrupted``.
+    setup : str, Path or SetupTable, optional
+        MTM setup times to use instead of the kit's ``[setup]`` table (a TOML file with a
+        ``[setup]`` table).
 
     Returns
     -------
     Plan
         Every part is accounted for: gripped, ungrippable (with reasons) or failed.
     """
-    problem = Problem.build(gripper, kit, settings, model)
+    problem = Problem.build(gripper, kit, settings, model, setup=setup)
     prepared = prepare(
         problem, parts, executor=executor, poses=poses, stop=stop, progress=progress
     )

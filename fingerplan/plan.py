@@ -27,6 +27,7 @@ import numpy as np
 
 from fingerplan import __version__
 from fingerplan.geometry.kinematics import Chains
+from fingerplan.model.setup import TMU_SECONDS
 from fingerplan.results import (
     Grip,
     Objective,
@@ -59,6 +60,8 @@ __all__ = [
     "configuration_json",
     "utility_dict",
     "record_json",
+    "changeover_json",
+    "setup_table_json",
 ]
 
 SCHEMA = 1
@@ -349,3 +352,147 @@ def plan_dict(plan: Plan, timings: bool = True) -> dict:
         if value is not None:
             out.update(serialise(value))
     return out
+
+
+# -- shop floor: setup times, stock and cost, schedules, the setup front ----------------------
+
+
+def changeover_json(change, steps: bool = True) -> dict:
+    """Return a changeover (or a build) as plan.json holds it: time, operations, steps."""
+    out: dict[str, Any] = {
+        "seconds": round(change.seconds, DIGITS),
+        "tmu": round(change.tmu, 4),
+        "operations": dict(change.operations),
+    }
+    if steps:
+        out["steps"] = [_step_json(s) for s in change.steps]
+    return out
+
+
+def _step_json(step) -> dict:
+    out: dict[str, Any] = {
+        "finger": step.finger,
+        "operation": step.operation,
+        "module": step.module,
+    }
+    if step.carried:
+        out["carried"] = list(step.carried)
+    if step.on:
+        out["on"] = step.on
+    if step.becomes:
+        out["becomes"] = step.becomes
+    return out
+
+
+def setup_table_json(table) -> dict:
+    """Return a setup table: every MTM block's TMU and each operation's blocks."""
+    return {
+        "file": table.path,
+        "source": table.source,
+        "assumed": list(table.assumed),
+        "tmu_seconds": TMU_SECONDS,
+        "blocks": {code: tmu for code, tmu in table.blocks.items()},
+        "operations": {op: list(codes) for op, codes in table.operations.items()},
+        "turnable": [list(g) for g in table.turnable],
+        "bolt_side": table.bolt_side,
+    }
+
+
+def _configuration_setup_json(setup) -> dict:
+    change = None
+    if setup.changeover is not None:
+        change = {"from": setup.previous, **changeover_json(setup.changeover)}
+    return {"setup": {"build": changeover_json(setup.build, steps=False), "changeover": change}}
+
+
+def _plan_setup_json(setup) -> dict:
+    return {
+        "setup": {
+            "seconds": round(setup.seconds, DIGITS),
+            "tmu": round(setup.tmu, 4),
+            "changeovers": setup.changeovers,
+            "order": "exact" if setup.exact else "greedy",
+            "table": setup_table_json(setup.table),
+        }
+    }
+
+
+def _stock_json(stock) -> dict:
+    items = []
+    for item in stock.items:
+        entry: dict[str, Any] = {
+            "module": item.module,
+            "right": item.right,
+            "left": item.left,
+            "total": item.total,
+            "kit_per_finger": item.kit,
+            "enough": item.enough,
+        }
+        if item.price is not None:
+            entry["price"] = item.price
+        items.append(entry)
+    out: dict[str, Any] = {"modules": items}
+    if stock.cost is not None:
+        out.update(currency=stock.currency, cost=round(stock.cost, DIGITS))
+        out["unpriced"] = list(stock.unpriced)
+    return {"stock": out}
+
+
+def _schedule_json(schedule) -> dict:
+    rows = []
+    for row in schedule.rows:
+        cycle = None if row.cycle_seconds is None else round(row.cycle_seconds, DIGITS)
+        rows.append(
+            {
+                "part": row.part,
+                "lot": row.lot,
+                "line": row.line,
+                "configuration": row.configuration,
+                "cycle_seconds": cycle,
+            }
+        )
+    changes = [
+        {
+            "row": c.row,
+            "from": c.source,
+            "to": c.target,
+            **changeover_json(c.changeover, steps=False),
+        }
+        for c in schedule.changeovers
+    ]
+    return {
+        "schedule": {
+            "file": schedule.file,
+            "ordered": schedule.ordered,
+            "order": "given" if schedule.ordered else ("exact" if schedule.exact else "greedy"),
+            "rows": rows,
+            "first": schedule.first,
+            "build_seconds": round(schedule.build_seconds, DIGITS),
+            "changeovers": changes,
+            "setup_seconds": round(schedule.setup_seconds, DIGITS),
+            "gripping_seconds": round(schedule.gripping_seconds, DIGITS),
+        }
+    }
+
+
+def _setup_front_json(front) -> dict:
+    return {
+        "setup_front": [
+            {
+                "setup_seconds": round(p.setup_seconds, DIGITS),
+                "gripped": p.gripped,
+                "utility": round(p.utility, DIGITS),
+                "configurations": [list(c) for c in p.configurations],
+                "status": str(p.status),
+                "plan": p.plan,
+            }
+            for p in front
+        ]
+    }
+
+
+CONFIGURATION_RESULTS["setup"] = _configuration_setup_json
+PLAN_RESULTS["setup"] = _plan_setup_json
+PLAN_RESULTS["setup_front"] = _setup_front_json
+PLAN_RESULTS["stock"] = _stock_json
+PLAN_RESULTS["schedule"] = _schedule_json

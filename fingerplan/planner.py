@@ -122,13 +122,17 @@ class Problem:
         settings: Settings | None = None,
         model: str = "auto",
         verifiers: Sequence[VerifierFactory] = VERIFIERS,
+        setup=None,
     ) -> Problem:
         """Load the gripper and kit (names, TOML paths or records) and decide the path.
 
         On the enumeration path every sequence is enumerated and checked here (cached per
-        kit and gripper within a process).
+        kit and gripper within a process). ``setup`` (a TOML path with a ``[setup]`` table,
+        or a :class:`~fingerplan.model.setup.SetupTable`) replaces the kit's setup times.
         """
-        gripper, kit = load_gripper(gripper), load_kit(kit)
+        from fingerplan.setup_times import with_table
+
+        gripper, kit = load_gripper(gripper), with_table(load_kit(kit), setup)
         path = choose_model(kit, model)
         config_set = configurations(kit, gripper) if path == "enumerate" else None
         return cls(gripper, kit, settings or Settings(), path, config_set, tuple(verifiers))
@@ -409,8 +413,11 @@ def plan(
     """
     result = goal.run(problem, prepared, stop, solver_progress)
     if isinstance(result, Plan):
+        from fingerplan.stock import with_stock
+
         timings = {**prepared.timings, **result.timings}
         timings["total"] = time.perf_counter() - prepared.started
         interrupted = result.interrupted or (stop is not None and stop.requested)
         result = replace(result, timings=timings, interrupted=interrupted)  # type: ignore[assignment]
+        result = with_stock(result)  # type: ignore[assignment]
     return result

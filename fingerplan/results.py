@@ -23,6 +23,7 @@ import numpy as np
 from fingerplan.geometry.grasps import Contacts, Grasp
 from fingerplan.geometry.kinematics import Chains, finger_boxes
 from fingerplan.model import Configuration, Gripper, Kit, PartStatus, PlanStatus, Settings
+from fingerplan.model.setup import Changeover, SetupTable
 from fingerplan.model.utility import CRITERIA, Weights
 from fingerplan.quality import GraspQuality
 
@@ -40,6 +41,14 @@ __all__ = [
     "SolverReport",
     "ParetoPoint",
     "Plan",
+    "ConfigurationSetup",
+    "PlanSetup",
+    "StockItem",
+    "Stock",
+    "ScheduleRow",
+    "ScheduleChangeover",
+    "Schedule",
+    "SetupFrontPoint",
 ]
 
 
@@ -279,6 +288,8 @@ class PlannedConfiguration:
         Module mountings and removals from the configuration before (None for the first).
     pad_offset : (3,) float
         The right pad's centre relative to the jaw, mm.
+    setup : ConfigurationSetup or None
+        Its setup times, where the kit has a setup table.
     """
 
     id: str
@@ -287,6 +298,7 @@ class PlannedConfiguration:
     parts: tuple
     changes_from_previous: int | None
     pad_offset: np.ndarray | None = None
+    setup: ConfigurationSetup | None = None
 
     def to_dict(self, chains: Chains | None = None) -> dict:
         """Return the configuration's entry of ``plan.json``."""
@@ -474,6 +486,14 @@ class Plan:
         True when the run was stopped early and this is the best plan found so far.
     scenes : dict
         Data to draw each gripped part in its configuration (see :meth:`scene`).
+    setup : PlanSetup or None
+        Setup times over the setup order, where the kit has a setup table.
+    setup_front : tuple of SetupFrontPoint or None
+        Best utility against setup time.
+    stock : Stock or None
+        The modules to hold for the plan's configurations, and their cost.
+    schedule : Schedule or None
+        A production schedule's changeovers and times.
     """
 
     kit: Kit
@@ -489,6 +509,11 @@ class Plan:
     timings: Mapping[str, float]
     interrupted: bool = False
     scenes: Mapping[str, Any] = field(default_factory=dict)
+    # Shop floor: optional results (see the records at the end of this module).
+    setup: PlanSetup | None = None
+    setup_front: tuple | None = None
+    stock: Stock | None = None
+    schedule: Schedule | None = None
 
     @property
     def gripped(self) -> int:
@@ -608,3 +633,195 @@ class Plan:
             f"Plan({s['gripped']}/{s['parts']} parts gripped, {s['configurations']} "
             f"configurations, utility {s['utility']}, {s['status']})"
         )
+
+
+# -- shop floor: setup times, stock and cost, schedules ---------------------------------------
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class ConfigurationSetup:
+    """A configuration's setup: built on the bare adapters, and changed over to.
+
+    Attributes
+    ----------
+    build : Changeover
+        Every module of both fingers mounted on the gripper adapters.
+    changeover : Changeover or None
+        From the configuration before it in the setup order (None for the first).
+    previous : str or None
+        The id of that configuration.
+    """
+
+    build: Changeover
+    changeover: Changeover | None = None
+    previous: str | None = None
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class PlanSetup:
+    """Setup time of a plan over its setup order.
+
+    Attributes
+    ----------
+    table : SetupTable
+        The MTM blocks and operations the times come from.
+    seconds, tmu : float
+        Every changeover along the setup order, summed.
+    changeovers : int
+    exact : bool
+        The setup order is proven least (Held-Karp) rather than greedy.
+    """
+
+    table: SetupTable
+    seconds: float
+    tmu: float
+    changeovers: int
+    exact: bool
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class StockItem:
+    """How many pieces of one module the plan needs (the most any one configuration uses).
+
+    Attributes
+    ----------
+    module : str
+        A module, the base or the tip.
+    right, left : int
+        On each finger.
+    total : int
+        On both fingers of one configuration together.
+    kit : int
+        The kit's count per finger.
+    price : float or None
+        Of one piece, where the kit gives it.
+    """
+
+    module: str
+    right: int
+    left: int
+    total: int
+    kit: int
+    price: float | None = None
+
+    @property
+    def enough(self) -> bool:
+        """Whether the kit's count covers each finger."""
+        return self.right <= self.kit and self.left <= self.kit
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class Stock:
+    """The modules to hold for every configuration of a plan, and what they cost.
+
+    Attributes
+    ----------
+    items : tuple of StockItem
+        The base, the modules in catalog order, the tip (those the plan uses).
+    currency : str
+    cost : float or None
+        Sum of ``total * price`` over the items with a price; None where the kit has none.
+    unpriced : tuple of str
+        Items without a price, when the kit prices others.
+    """
+
+    items: tuple
+    currency: str = ""
+    cost: float | None = None
+    unpriced: tuple = ()
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class ScheduleRow:
+    """One lot of a production schedule.
+
+    Attributes
+    ----------
+    part : str
+    lot : int
+        Pieces.
+    line : int
+        Its line in the schedule file.
+    configuration : str or None
+        The plan's configuration that grips the part (None: not gripped, skipped).
+    cycle_seconds : float or None
+        The jaw's closing time per piece: the gripper's closing time scaled by the travel
+        from the pre-grasp opening to the grasp over the stroke.
+    """
+
+    part: str
+    lot: int
+    line: int
+    configuration: str | None = None
+    cycle_seconds: float | None = None
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class ScheduleChangeover:
+    """A changeover a schedule needs: before row ``row``, from one configuration to another."""
+
+    row: int
+    source: str
+    target: str
+    changeover: Changeover
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class Schedule:
+    """A production schedule run with the plan's configurations.
+
+    Attributes
+    ----------
+    file : str
+    ordered : bool
+        Produced in the file's order (else reordered for the least setup time).
+    rows : tuple of ScheduleRow
+        In production order (not gripped parts included, with no configuration).
+    changeovers : tuple of ScheduleChangeover
+    first : str or None
+        The configuration set up first.
+    build_seconds : float
+        Building it on the bare adapters.
+    setup_seconds : float
+        Every changeover, summed.
+    gripping_seconds : float
+        ``lot * cycle_seconds`` summed over the rows gripped.
+    exact : bool
+        For a reordered schedule: its order is proven least (Held-Karp).
+    """
+
+    file: str
+    ordered: bool
+    rows: tuple
+    changeovers: tuple
+    first: str | None
+    build_seconds: float
+    setup_seconds: float
+    gripping_seconds: float
+    exact: bool = True
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class SetupFrontPoint:
+    """A plan on the front of utility against setup time.
+
+    Attributes
+    ----------
+    setup_seconds : float
+        Its changeovers over its best setup order.
+    gripped : int
+    utility : float
+    configurations : tuple of tuple of str
+        Its configurations' right fingers, base to tip, in setup order.
+    status : PlanStatus
+        OPTIMAL where the solver proved no plan with at most this setup time is better.
+    plan : bool
+        This point is the plan itself.
+    """
+
+    setup_seconds: float
+    gripped: int
+    utility: float
+    configurations: tuple
+    status: PlanStatus
+    plan: bool = False

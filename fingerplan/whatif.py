@@ -153,6 +153,7 @@ def apply_changes(kit: Kit, changes) -> Kit:
     """
     modules = list(kit.modules)
     counts = [int(c) for c in kit.counts]
+    prices = dict(kit.prices)
     names = [m.name for m in modules]
     labels = []
 
@@ -179,6 +180,8 @@ def apply_changes(kit: Kit, changes) -> Kit:
                 if change.length
                 else replace(like, name=change.module, mirror=change.module)
             )
+            if like.name in prices:
+                prices[new.name] = prices[like.name]
             modules.append(new)
             names.append(new.name)
             counts.append(1 if change.count is None else change.count)
@@ -194,15 +197,14 @@ def apply_changes(kit: Kit, changes) -> Kit:
             else:
                 assert change.length is not None
                 modules[j] = _resized(modules[j], change.length)
-    return Kit(
+    # replace keeps the kit's setup table, prices and currency.
+    return replace(
+        kit,
         name=f"{kit.name}+{'+'.join(labels)}" if labels else kit.name,
-        base=kit.base,
-        tip=kit.tip,
         modules=tuple(modules),
         counts=np.array(counts),
-        description=kit.description,
-        source=kit.source,
         path="",
+        prices=prices,
     )
 
 
@@ -254,6 +256,8 @@ class WhatIf:
                 "configurations": v.summary["configurations"] - b["configurations"],
                 "utility": round(v.summary["utility"] - b["utility"], 6),
             }
+            if v.summary.get("cost") is not None and b.get("cost") is not None:
+                out["delta"]["cost"] = round(v.summary["cost"] - b["cost"], 6)
             return out
 
         return {
@@ -284,7 +288,7 @@ def _variant_stage(variant, stages, gripper, settings) -> tuple:
 
 def _summary(plan, extra) -> dict:
     s = plan.summary()
-    return {
+    out = {
         "gripped": s["gripped"],
         "configurations": s["configurations"],
         "utility": round(float(s["utility"] or 0.0), 6),
@@ -292,6 +296,10 @@ def _summary(plan, extra) -> dict:
         "plan": [c.configuration.label for c in plan.configurations],
         **extra,
     }
+    if plan.stock is not None and plan.stock.cost is not None:
+        # What the finger set of the variant's plan costs at the kit's prices.
+        out.update(cost=round(plan.stock.cost, 6), currency=plan.stock.currency)
+    return out
 
 
 def what_if(

@@ -8,6 +8,7 @@ file, the key and what was expected.
 from __future__ import annotations
 
 import math
+import re
 import sys
 from importlib import resources
 from pathlib import Path
@@ -17,6 +18,7 @@ import numpy as np
 from .errors import CatalogError
 from .records import Fingertip, Gripper, Kit, Module
 from .rotations import rotation_from_steps
+from .setup import BOLT_SIDES, OPERATIONS, SetupTable
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -29,6 +31,7 @@ __all__ = [
     "DEMO_GRIPPERS",
     "load_kit",
     "load_gripper",
+    "load_setup",
     "list_catalog",
     "catalog_dir",
 ]
@@ -64,7 +67,10 @@ class _Table:
 
     def _fail(self, key: str, expected: str, got=None):
         detail = "" if got is None else f", got {got!r}"
-        raise CatalogError(f"key '{self._key(key)}': expected {expected}{detail}", self.path)
+        raise CatalogError(
+            f"key '{self._key(key)}': expected {expected}{detail}",
+            key_where(self.path, self._key(key)),
+        )
 
     def has(self, key: str) -> bool:
         return key in self.data
@@ -161,6 +167,52 @@ class _Table:
             return box
         size = self.vector("size", 3, positive=True)
         return np.array([-size[0] / 2, size[0] / 2, -size[1] / 2, size[1] / 2, 0.0, size[2]])
+
+
+_BARE = r"[A-Za-z0-9_-]+|\"[^\"]*\"|'[^']*'"
+_KEY = re.compile(rf"^((?:{_BARE})(?:\s*\.\s*(?:{_BARE}))*)\s*=")
+_HEADER = re.compile(r"^\[\[?\s*([^\]]+?)\s*\]\]?")
+
+
+def _key_parts(text: str) -> list:
+    parts = re.findall(_BARE, text)
+    return [p[1:-1] if p[:1] in "\"'" else p for p in parts]
+
+
+def key_line(path, key: str) -> int | None:
+    """Return the line (1-based) of a TOML file where a dotted key is set, or None.
+
+    For a key that is not set (a missing key), the line of the nearest table or key above
+    it in the path. A plain line scan: tables as ``[a.b]`` headers, keys as ``k = ...``
+    (dotted and quoted keys too); list indices in ``key`` (``keepouts[0]``) are ignored.
+    """
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError, ValueError):
+        return None
+    want = _key_parts(re.sub(r"\[\d+\]", "", key))
+    table: list = []
+    best, line = 0, None
+    for number, raw in enumerate(text.splitlines(), start=1):
+        stripped = raw.strip()
+        header = _HEADER.match(stripped)
+        if header:
+            table = _key_parts(header.group(1))
+            here = table
+        else:
+            match = _KEY.match(stripped)
+            if not match:
+                continue
+            here = table + _key_parts(match.group(1))
+        if len(here) > best and want[: len(here)] == here:
+            best, line = len(here), number
+    return line
+
+
+def key_where(path, key: str) -> str:
+    """Return ``"FILE, line N"`` for a key of a TOML file (just ``FILE`` if not found)."""
+    line = key_line(path, key)
+    return str(path) if line is None else f"{path}, line {line}"
 
 
 def _read(path: Path) -> dict:
@@ -283,6 +335,8 @@ def load_kit(name_or_path) -> Kit:
             raise CatalogError(
                 f"key 'modules.{m.name}.mirror': unknown module {m.mirror!r}", str(path)
             )
+    prices, currency = _prices(root, base_t, tip_t, modules_t)
+    setup = _setup(root.table("setup")) if root.has("setup") else None
     try:
         return Kit(
             name=name,
@@ -293,9 +347,125 @@ def load_kit(name_or_path) -> Kit:
             description=root.string("description", default=""),
             source=root.string("source", default=""),
             path=str(path),
+            setup=setup,
+            prices=prices,
+            currency=currency,
         )
     except CatalogError as error:
+        if error.where == "setup":
+            raise CatalogError(
+                f"key 'setup.turnable': {error.message}", key_where(path, "setup.turnable")
+            ) from None
         raise CatalogError(error.message, f"{path} ({error.where})") from None
+
+
+# -- shop floor: prices and setup times -------------------------------------------------------
+
+
+def _prices(root: _Table, base: _Table, tip: _Table, modules: _Table) -> tuple[dict, str]:
+    """Read the optional ``price`` of the base, the tip and each module, and ``currency``."""
+    prices = {}
+    for table, name in (
+        (base, base.string("name", default="A")),
+        (tip, tip.string("name", default="D")),
+        *((modules.table(n), n) for n in modules.data),
+    ):
+        if table.has("price"):
+            prices[name] = table.number("price", nonnegative=True)
+    currency = root.string("currency", default="")
+    if prices and not currency:
+        root._fail("currency", 'the currency of the prices (e.g. "EUR"), but it is missing')
+    return prices, currency
+
+
+_SETUP_KEYS = ("source", "assumed", "blocks", "operations", "turnable", "bolt_side")
+
+
+def _setup(table: _Table) -> SetupTable:
+    """Read a ``[setup]`` table: MTM blocks and the operations made of them."""
+    for key in table.data:
+        if key not in _SETUP_KEYS:
+            table._fail(key, f"one of {', '.join(_SETUP_KEYS)}")
+    blocks_t = table.table("blocks")
+    blocks, motions = {}, {}
+    for code in blocks_t.data:
+        if isinstance(blocks_t.data[code], dict):
+            entry = blocks_t.table(code)
+            for key in entry.data:
+                if key not in ("tmu", "motion"):
+                    entry._fail(key, "tmu or motion")
+            blocks[code] = entry.number("tmu", nonnegative=True)
+            motions[code] = entry.string("motion", default="")
+        else:
+            blocks[code] = blocks_t.number(code, nonnegative=True)
+    if not blocks:
+        table._fail("blocks", "at least one MTM block with its TMU value")
+    ops_t = table.table("operations")
+    operations = {}
+    for name, what in OPERATIONS.items():
+        if not ops_t.has(name):
+            ops_t._fail(name, f"the MTM blocks of '{what}' (a list of codes), but it is missing")
+    for name, codes in ops_t.data.items():
+        if name not in OPERATIONS:
+            ops_t._fail(name, f"one of {', '.join(OPERATIONS)}")
+        if not isinstance(codes, list) or not codes or not all(isinstance(c, str) for c in codes):
+            ops_t._fail(name, "a list of MTM block codes", codes)
+        for code in codes:
+            if code not in blocks:
+                key = ops_t._key(name)
+                raise CatalogError(
+                    f"key '{key}': block {code!r} is not in [setup.blocks] "
+                    f"(it has {', '.join(blocks)})",
+                    key_where(table.path, key),
+                )
+        operations[name] = tuple(codes)
+    turnable = table.data.get("turnable", [])
+    if not isinstance(turnable, list) or not all(
+        isinstance(g, list) and len(g) >= 2 and all(isinstance(m, str) for m in g)
+        for g in turnable
+    ):
+        table._fail("turnable", "a list of groups (lists of two or more module names)", turnable)
+    side = table.string("bolt_side", default="+y")
+    if side not in BOLT_SIDES:
+        table._fail("bolt_side", f"one of {', '.join(BOLT_SIDES)}", side)
+    assumed = table.data.get("assumed", [])
+    if not isinstance(assumed, list) or not all(a in _SETUP_KEYS for a in assumed):
+        table._fail("assumed", f"a list of this table's keys ({', '.join(_SETUP_KEYS)})", assumed)
+    return SetupTable(
+        blocks=blocks,
+        operations=operations,
+        motions=motions,
+        turnable=tuple(tuple(g) for g in turnable),
+        bolt_side=side,
+        source=table.string("source", default=""),
+        assumed=tuple(assumed),
+        path=table.path,
+    )
+
+
+def load_setup(path) -> SetupTable:
+    """Load a setup table from a TOML file with a ``[setup]`` table (a kit file, or its own).
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    SetupTable
+
+    Raises
+    ------
+    CatalogError
+        Naming the file, the line and the key.
+    """
+    if isinstance(path, SetupTable):
+        return path
+    file = Path(str(path)).expanduser()
+    if not file.is_file():
+        raise CatalogError("no setup file at this path", str(path))
+    root = _Table(_read(file), str(file))
+    return _setup(root.table("setup"))
 
 
 def load_gripper(name_or_path) -> Gripper:

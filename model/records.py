@@ -7,12 +7,18 @@ centre of the input interface, z out of the interface in the build direction.
 
 from __future__ import annotations
 
+import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .errors import CatalogError
 from .rotations import rotation_index
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .setup import SetupTable
 
 __all__ = ["Module", "Fingertip", "Kit", "Gripper", "Configuration"]
 
@@ -160,6 +166,12 @@ class Kit:
     description, source : str
     path : str
         The file the kit was read from, or ``""``.
+    setup : SetupTable or None
+        MTM times of the manual operations of a changeover (the ``[setup]`` table).
+    prices : mapping
+        Price of one piece of a module, the base or the tip, by name (those the file gives).
+    currency : str
+        Of the prices.
     """
 
     name: str
@@ -170,6 +182,10 @@ class Kit:
     description: str = ""
     source: str = ""
     path: str = ""
+    # Shop floor: setup times, prices.
+    setup: SetupTable | None = None
+    prices: Mapping[str, float] = field(default_factory=dict)
+    currency: str = ""
     _index: dict = field(default=None, repr=False)
 
     def __post_init__(self):
@@ -194,6 +210,24 @@ class Kit:
                     f"mirror of {m.name} is {m.mirror}, but mirror of {m.mirror} is not {m.name}",
                     where,
                 )
+        self._check_shop_floor(where)
+
+    def _check_shop_floor(self, where: str) -> None:
+        """Check the prices and the setup table's modules against the kit."""
+        pieces = {self.base.name, self.tip.name, *self._index}
+        prices = dict(self.prices)
+        for name, price in prices.items():
+            if name not in pieces:
+                raise CatalogError(f"a price for {name!r}, which is not in the kit", where)
+            if isinstance(price, bool) or not isinstance(price, (int, float)):
+                raise CatalogError(f"price of {name} must be a number, got {price!r}", where)
+            if not (math.isfinite(price) and price >= 0):
+                raise CatalogError(f"price of {name} must be a number >= 0, got {price!r}", where)
+        object.__setattr__(self, "prices", {n: float(p) for n, p in prices.items()})
+        if self.setup is not None:
+            from .setup import check_turnable
+
+            check_turnable(self, self.setup.turnable)
 
     @property
     def names(self) -> tuple:

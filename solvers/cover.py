@@ -16,7 +16,8 @@ The objective is lexicographic, solved in stages, each optimal before the next b
    configuration serves); among plans of equal utility, the fewest modules to mount, then a
    seeded tie-break, so the optimum is unique and comes out the same whatever the number of
    workers;
-4. set up in the order with the fewest module changes between consecutive configurations
+4. set up in the order with the least changeover cost between consecutive configurations:
+   the setup time where the instance gives a changeover cost, else the module changes
    (exact over orders, by dynamic programming).
 
 Setup effort is minimised over the order of the chosen configurations, not over the choice
@@ -32,11 +33,13 @@ from __future__ import annotations
 import logging
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 from ortools.sat.python import cp_model
 
+from .ordering import best_order
 from .status import CP_SAT_STATUS as _STATUS
 
 __all__ = [
@@ -77,6 +80,10 @@ class CoverData:
         Scaled weight of flexibility.
     flex_levels : (n_parts + 1,) int
         Flexibility level (1..5) of a configuration serving n parts.
+    changeover : callable, optional
+        ``changeover(a, b) -> int``, the cost of setting up sequence ``b`` after ``a``
+        (module index tuples), which the setup order minimises; default
+        :func:`module_changes`.
     """
 
     n_parts: int
@@ -85,6 +92,7 @@ class CoverData:
     utility: np.ndarray
     flex_weight: int
     flex_levels: np.ndarray
+    changeover: Callable[[tuple, tuple], int] | None = None
 
     def __post_init__(self):
         candidates = np.asarray(self.candidates, dtype=np.int64).reshape(-1, 3)
@@ -515,44 +523,18 @@ class _Stages:
 
 
 def _order(data: CoverData, seqs) -> tuple[tuple, int]:
-    """Order configurations to minimise module changes (exact for up to 10, else greedy)."""
-    seqs = list(seqs)
-    if len(seqs) <= 1:
-        return tuple(seqs), 0
-    cost = {
-        (a, b): module_changes(data.sequences[a], data.sequences[b]) for a in seqs for b in seqs
-    }
-    n = len(seqs)
-    if n <= 10:
-        # Held-Karp over subsets: open path, any start.
-        best = {}
-        for i, s in enumerate(seqs):
-            best[(1 << i, i)] = (0, (s,))
-        for mask in range(1, 1 << n):
-            for last in range(n):
-                if (mask, last) not in best:
-                    continue
-                c0, path = best[(mask, last)]
-                for nxt in range(n):
-                    if mask >> nxt & 1:
-                        continue
-                    key = (mask | 1 << nxt, nxt)
-                    c1 = c0 + cost[(seqs[last], seqs[nxt])]
-                    cand = (c1, (*path, seqs[nxt]))
-                    if key not in best or cand < best[key]:
-                        best[key] = cand
-        full = (1 << n) - 1
-        c, path = min(best[(full, i)] for i in range(n))
-        return path, c
-    path = [min(seqs)]
-    left = set(seqs) - {path[0]}
-    total = 0
-    while left:
-        nxt = min(left, key=lambda s: (cost[(path[-1], s)], s))
-        total += cost[(path[-1], nxt)]
-        path.append(nxt)
-        left.remove(nxt)
-    return tuple(path), total
+    """Order configurations for the least changeover cost (exact for up to 10, else greedy).
+
+    The cost is ``data.changeover`` where given (setup time), else the module changes.
+    Returns the order and the module changes along it.
+    """
+    cost = data.changeover or module_changes
+    path, _, _ = best_order(seqs, lambda a, b: cost(data.sequences[a], data.sequences[b]))
+    changes = sum(
+        module_changes(data.sequences[a], data.sequences[b])
+        for a, b in zip(path, path[1:], strict=False)
+    )
+    return path, changes
 
 
 def solve_cover(

@@ -1,0 +1,74 @@
+"""Setup times of a plan: each configuration built and changed over to, in seconds.
+
+The kit's setup table (or the one a user gives instead) turns every changeover into MTM
+building blocks (:mod:`fingerplan.model.setup`); the cover orders the configurations for the
+least setup time, the module changes breaking ties, and this module writes the times into
+the plan's records.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+from fingerplan.model import Kit
+from fingerplan.model.catalog import load_setup
+from fingerplan.model.setup import SetupTable, SetupTimes
+from fingerplan.results import ConfigurationSetup, Plan, PlanSetup
+from fingerplan.solvers.cover import module_changes
+from fingerplan.solvers.ordering import EXACT_UP_TO
+
+__all__ = ["ORDER_WEIGHT", "setup_times", "changeover_cost", "with_setup", "with_table"]
+
+ORDER_WEIGHT = 10**6
+"""Setup orders compare hundredths of a TMU first and module changes second."""
+
+
+def with_table(kit: Kit, setup=None) -> Kit:
+    """Return the kit with a setup table given instead of its own (a path or a table)."""
+    if setup is None:
+        return kit
+    return replace(kit, setup=load_setup(setup))
+
+
+def setup_times(kit: Kit, table: SetupTable | None = None) -> SetupTimes | None:
+    """Return the kit's changeover times (None when it has no setup table)."""
+    table = table or kit.setup
+    return None if table is None else SetupTimes(kit, table)
+
+
+def changeover_cost(kit: Kit, times: SetupTimes):
+    """Return ``cost(a, b)`` over module index tuples: setup time, then module changes."""
+    names = kit.names
+
+    def cost(a, b) -> int:
+        units = times.units(tuple(names[i] for i in a), tuple(names[i] for i in b))
+        return units * ORDER_WEIGHT + module_changes(a, b)
+
+    return cost
+
+
+def with_setup(plan: Plan, times: SetupTimes) -> Plan:
+    """Return the plan with every configuration's build and changeover time, and the total."""
+    configs = []
+    previous = None
+    seconds = tmu = 0.0
+    for config in plan.configurations:
+        sequence = config.configuration.sequence
+        change = None
+        if previous is not None:
+            change = times.changeover(previous.configuration.sequence, sequence)
+            seconds += change.seconds
+            tmu += change.tmu
+        setup = ConfigurationSetup(
+            times.build(sequence), change, None if previous is None else previous.id
+        )
+        configs.append(replace(config, setup=setup))
+        previous = config
+    total = PlanSetup(
+        table=times.table,
+        seconds=seconds,
+        tmu=tmu,
+        changeovers=max(0, len(configs) - 1),
+        exact=len(configs) <= EXACT_UP_TO,
+    )
+    return replace(plan, configurations=tuple(configs), setup=total)
