@@ -486,9 +486,85 @@ def _check_stock(data: dict, context: CheckContext) -> list:
 
 
 def _check_schedule(data: dict, context: CheckContext) -> list:
-    from fingerplan.schedule import check_schedule
+    from fingerplan.model import InputError
+    from fingerplan.schedule import cycle_seconds, read_schedule, walk
 
-    return check_schedule(data, context.kit, context.gripper)
+    times, why = _setup_times(data, context)
+    if times is None:
+        return [why]
+    schedule = data["schedule"]
+    parts = {p["name"]: p for p in data["parts"]}
+    configs = {c["id"]: _middle(c) for c in data["configurations"]}
+    rows = schedule.get("rows", [])
+    problems = []
+    for row in rows:
+        part = parts.get(row.get("part"))
+        where = f"schedule line {row.get('line')}"
+        if part is None:
+            problems.append(f"{where}: {row.get('part')!r} is not a part of the plan")
+            continue
+        if not isinstance(row.get("lot"), int) or row["lot"] < 1:
+            problems.append(f"{where}: lot {row.get('lot')!r} is not a whole number >= 1")
+        gripped = part.get("status") == PartStatus.GRIPPED
+        if row.get("configuration") != (part.get("configuration") if gripped else None):
+            problems.append(f"{where}: {part['name']} is not gripped by {row.get('configuration')}")
+            continue
+        if gripped:
+            cycle = cycle_seconds(context.gripper, part["jaw_x"], part["pre_grasp_jaw_x"])
+            if abs(cycle - float(row.get("cycle_seconds") or -1.0)) > SECONDS_TOL:
+                problems.append(
+                    f"{where}: the cycle time is {cycle:.6f} s, not {row['cycle_seconds']}"
+                )
+    if problems:
+        return problems
+    file = schedule.get("file")
+    if schedule.get("ordered") and file and Path(file).is_file():
+        try:
+            given = read_schedule(file, list(parts)).rows
+        except InputError as error:
+            problems.append(f"its schedule file no longer reads: {error}")
+        else:
+            if [(r["part"], r["lot"], r["line"]) for r in rows] != [tuple(g) for g in given]:
+                problems.append("the rows are not the schedule file's, in its order")
+    order = [(k, r["configuration"]) for k, r in enumerate(rows)]
+    expected = walk(times, configs, order)
+    listed = schedule.get("changeovers", [])
+    if [(c.get("row"), c.get("from"), c.get("to")) for c in listed] != [
+        (k, a, b) for k, a, b, _ in expected
+    ]:
+        problems.append("the schedule's changeovers are not those its rows need")
+    else:
+        for c, (_, _, _, change) in zip(listed, expected, strict=True):
+            problems += _same_time(change, c, f"the schedule's changeover {c['from']}->{c['to']}")
+    setup = sum(c.seconds for *_, c in expected)
+    if abs(setup - float(schedule.get("setup_seconds", -1.0))) > SECONDS_TOL * (1 + len(listed)):
+        problems.append(
+            f"the schedule's setup takes {setup:.6f} s, not {schedule.get('setup_seconds')}"
+        )
+    gripping = sum(r["lot"] * r["cycle_seconds"] for r in rows if r.get("cycle_seconds"))
+    if abs(gripping - float(schedule.get("gripping_seconds", -1.0))) > 1e-6 * max(1.0, gripping):
+        problems.append("the schedule's gripping time is not the sum of lot times cycle time")
+    first = next((r["configuration"] for r in rows if r["configuration"]), None)
+    build = 0.0 if first is None else times.build(configs[first]).seconds
+    if schedule.get("first") != first or abs(build - schedule.get("build_seconds", -1.0)) > (
+        SECONDS_TOL
+    ):
+        problems.append("the schedule's first configuration or its build time is misstated")
+    if not schedule.get("ordered"):
+        seen = [c for _, c in order if c is not None]
+        runs = [c for k, c in enumerate(seen) if k == 0 or c != seen[k - 1]]
+        if len(runs) != len(set(runs)):
+            problems.append("a reordered schedule must run each configuration's lots together")
+        elif schedule.get("order") == "exact" and len(runs) > 1:
+            from fingerplan.solvers.ordering import best_order
+
+            _, least, _ = best_order(runs, lambda a, b: times.units(configs[a], configs[b]))
+            along = sum(
+                times.units(configs[a], configs[b]) for a, b in zip(runs, runs[1:], strict=False)
+            )
+            if along != least:
+                problems.append("the reordered schedule is not the one of least setup time")
+    return problems
 
 
 def _check_setup_front(data: dict, context: CheckContext) -> list:

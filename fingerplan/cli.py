@@ -3,22 +3,48 @@
 Exit codes: 0 done; 1 some parts or inputs failed and the rest is reported; 2 usage error.
 Every error a user can cause prints one line (what, where, what to do); ``--debug`` shows
 the traceback.
+
+Only what a command needs is imported, and only when it runs: the parser of a subcommand
+is filled in when that subcommand is given, so ``fingerplan --help`` loads neither numpy
+nor the planner.
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import logging
 import sys
 
-from fingerplan.model import DEFAULT_GRIPPER, DEFAULT_KIT, FingerplanError, Settings
-from fingerplan.model.settings import UNITS_TO_MM
-
 EXIT_OK, EXIT_PARTIAL, EXIT_USAGE = 0, 1, 2
 
-DEFAULTS = Settings()
-"""Every option's default is the setting's own default."""
+COMMANDS = {
+    "catalog": "list the built-in kits and grippers",
+    "configs": "count a kit's module sequences a gripper accepts",
+    "grasps": "find where a part can be gripped, and how well",
+    "plan": "plan the fewest configurations that grip a part family",
+    "whatif": "compare changed kits on a part family",
+    "check": "re-check a plan.json without the optimiser",
+    "demo": "plan the paper's workpiece spectrum and write a report",
+}
+
+WIDE = 10_000
+"""Console width when the output is not a terminal: lines and tables are never cut."""
+
+
+@functools.cache
+def _defaults():
+    """Every option's default is the setting's own default."""
+    from fingerplan.model import Settings
+
+    return Settings()
+
+
+def __getattr__(name: str):
+    if name == "DEFAULTS":  # the former module constant, built on first use
+        return _defaults()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -31,9 +57,22 @@ def _print_json(data) -> None:
 
 
 def _console():
+    """Rich console on stdout: the terminal's width, or no limit when piped or redirected."""
     from rich.console import Console
 
-    return Console()
+    if sys.stdout.isatty():
+        return Console()
+    return Console(width=WIDE)
+
+
+def _table(title, columns, right=()):
+    """Return a rich table whose cells wrap rather than cut a long name (``right`` aligned)."""
+    from rich.table import Table
+
+    table = Table(title=title)
+    for col in columns:
+        table.add_column(col, overflow="fold", justify="right" if col in right else "left")
+    return table
 
 
 # -- catalog --------------------------------------------------------------------------------
@@ -47,12 +86,7 @@ def cmd_catalog(args) -> int:
     if args.json:
         _print_json(found)
         return EXIT_OK
-    from rich.table import Table
-
-    table = Table(title="fingerplan catalog", show_lines=False)
-    table.add_column("kind")
-    table.add_column("name")
-    table.add_column("description")
+    table = _table("fingerplan catalog", ("kind", "name", "description"))
     for kind in ("kits", "grippers"):
         for name, entry in found[kind].items():
             note = " [assumed values]" if entry.get("assumed") else ""
@@ -75,18 +109,15 @@ def cmd_configs(args) -> int:
     if args.json:
         _print_json(summary)
         return EXIT_OK
-    from rich.table import Table
-
     console = _console()
     console.print(
         f"kit [bold]{summary['kit']}[/] with gripper [bold]{summary['gripper']}[/]: "
         f"{summary['sequences']:,} sequences, [green]{summary['valid']:,} valid[/] "
         f"({summary['seconds']:.3f} s)"
     )
-    table = Table(title="refused, by first rule broken")
-    table.add_column("rule")
-    table.add_column("sequences", justify="right")
-    table.add_column("meaning")
+    table = _table(
+        "refused, by first rule broken", ("rule", "sequences", "meaning"), right=("sequences",)
+    )
     for rule, count in summary["rejected"].items():
         table.add_row(rule, f"{count:,}", RULE_TEXT[rule])
     console.print(table)
@@ -100,36 +131,43 @@ def cmd_configs(args) -> int:
 
 
 def _add_part_options(p) -> None:
+    from fingerplan.model.settings import UNITS_TO_MM
+
     p.add_argument(
-        "--units", default=DEFAULTS.units, choices=list(UNITS_TO_MM), help="unit of the part files"
+        "--units",
+        default=_defaults().units,
+        choices=list(UNITS_TO_MM),
+        help="unit of the part files",
     )
     p.add_argument(
-        "--density", type=float, default=DEFAULTS.density, help="g/cm^3 (default aluminium)"
+        "--density", type=float, default=_defaults().density, help="g/cm^3 (default aluminium)"
     )
-    p.add_argument("--mu", type=float, default=DEFAULTS.mu, help="friction between pad and part")
+    p.add_argument("--mu", type=float, default=_defaults().mu, help="friction between pad and part")
     p.add_argument(
-        "--safety", type=float, default=DEFAULTS.safety, help="factor on the part's weight"
+        "--safety", type=float, default=_defaults().safety, help="factor on the part's weight"
     )
 
 
 def _add_solver_options(p, time_help: str) -> None:
-    p.add_argument("--time-limit", type=float, default=DEFAULTS.time_limit, help=time_help)
-    p.add_argument("--workers", type=int, default=DEFAULTS.workers, help="CP-SAT search workers")
+    p.add_argument("--time-limit", type=float, default=_defaults().time_limit, help=time_help)
+    p.add_argument("--workers", type=int, default=_defaults().workers, help="CP-SAT search workers")
     p.add_argument(
-        "--seed", type=int, default=DEFAULTS.seed, help="seed of every random choice"
+        "--seed", type=int, default=_defaults().seed, help="seed of every random choice"
     )
 
 
 def _add_plan_options(p) -> None:
+    from fingerplan.model.catalog import DEFAULT_GRIPPER, DEFAULT_KIT
+
     p.add_argument("--gripper", default=DEFAULT_GRIPPER, help="gripper name or .toml path")
     p.add_argument("--kit", default=DEFAULT_KIT, help="kit name or .toml path")
     _add_part_options(p)
-    p.add_argument("--top", type=int, default=DEFAULTS.top_grasps, help="grasps kept per part")
+    p.add_argument("--top", type=int, default=_defaults().top_grasps, help="grasps kept per part")
     p.add_argument("--weights", default=None, help="utility weights, e.g. projection=0.3,...")
     p.add_argument(
         "--max-configs",
         type=int,
-        default=DEFAULTS.max_configs,
+        default=_defaults().max_configs,
         help="at most this many configurations",
     )
     _add_solver_options(p, "seconds for the optimiser")
@@ -156,16 +194,16 @@ def _settings(args):
         "density": args.density,
         "mu": args.mu,
         "safety": args.safety,
-        "top_grasps": getattr(args, "top", DEFAULTS.top_grasps),
-        "max_configs": getattr(args, "max_configs", DEFAULTS.max_configs),
-        "time_limit": getattr(args, "time_limit", DEFAULTS.time_limit),
-        "workers": getattr(args, "workers", DEFAULTS.workers),
-        "seed": getattr(args, "seed", DEFAULTS.seed),
+        "top_grasps": getattr(args, "top", _defaults().top_grasps),
+        "max_configs": getattr(args, "max_configs", _defaults().max_configs),
+        "time_limit": getattr(args, "time_limit", _defaults().time_limit),
+        "workers": getattr(args, "workers", _defaults().workers),
+        "seed": getattr(args, "seed", _defaults().seed),
     }
     weights = getattr(args, "weights", None)
     if weights is not None:
         given["weights"] = Weights.parse(weights)
-    return DEFAULTS.replace(**given)
+    return _defaults().replace(**given)
 
 
 def _pose(args):
@@ -284,8 +322,6 @@ def _grasps_dict(result, top) -> dict:
 
 
 def _print_grasps(data) -> None:
-    from rich.table import Table
-
     console = _console()
     for w in data.get("warnings", []):
         console.print(f"[yellow]warning:[/] {w}")
@@ -297,9 +333,12 @@ def _print_grasps(data) -> None:
         f"{data['tilt_angle_deg']:.1f} deg, {data['counts']['found']} grasps found, "
         f"{data['counts']['hold']} hold"
     )
-    table = Table(title="grasps, best first (spread over the part's surfaces)")
-    for col in ("#", "kind", "width mm", "epsilon lower", "epsilon upper", "force N"):
-        table.add_column(col, justify="right" if col != "kind" else "left")
+    columns = ("#", "kind", "width mm", "epsilon lower", "epsilon upper", "force N")
+    table = _table(
+        "grasps, best first (spread over the part's surfaces)",
+        columns,
+        right=[c for c in columns if c != "kind"],
+    )
     for i, g in enumerate(data["grasps"], start=1):
         force = "-" if g["required_force"] is None else f"{g['required_force']:.1f}"
         table.add_row(
@@ -320,10 +359,24 @@ def cmd_plan(args) -> int:
     """Plan one part (``--rank``) or a family."""
     if args.rank:
         return _plan_rank(args)
+    from pathlib import Path
+
     from fingerplan.family import plan_family
     from fingerplan.stop import stopping_on_sigint
 
     settings = _settings(args)
+    schedule = None
+    if args.schedule:
+        from fingerplan.schedule import read_schedule
+
+        # Read before planning, so that a bad schedule fails at once.
+        names = [Path(part).stem for part in args.parts]
+        schedule = read_schedule(args.schedule, names, ordered=not args.reorder)
+    elif args.reorder:
+        from fingerplan.model import InputError
+
+        raise InputError("--reorder needs a schedule: --schedule FILE.csv", "--reorder")
+    setup = _setup_table(args)
     with (
         stopping_on_sigint() as stop,
         _Progress(not _quiet(args), len(args.parts), "preparing parts") as bar,
@@ -338,7 +391,12 @@ def cmd_plan(args) -> int:
             solver_progress=bar.solver,
             model=args.model,
             stop=stop,
+            setup=setup,
         )
+    if schedule is not None:
+        from fingerplan.schedule import plan_schedule
+
+        plan = plan_schedule(plan, schedule)
     if args.json:
         from fingerplan.outputs import atomic_write
 
@@ -349,9 +407,9 @@ def cmd_plan(args) -> int:
     if args.out:
         from fingerplan.outputs import write_outputs
 
-        written = write_outputs(plan, args.out, renders=not args.no_render)
+        written = write_outputs(plan, args.out, renders=not args.no_render, pdf=args.pdf)
         if args.json != "-":
-            print(f"wrote {written['report']} and {len(written['plans'])} plan file(s)")
+            _print_written(written)
     if args.json != "-":
         _print_plan_summary([plan])
     if plan.interrupted and args.json != "-":
@@ -364,22 +422,25 @@ def cmd_plan(args) -> int:
     return EXIT_PARTIAL if missed or unfinished else EXIT_OK
 
 
-def _print_plan_summary(plans) -> None:
-    from rich.table import Table
+def _setup_table(args):
+    """Read ``--setup FILE`` (a TOML file with a [setup] table), or None."""
+    if not getattr(args, "setup", None):
+        return None
+    from fingerplan.model.catalog import load_setup
 
+    return load_setup(args.setup)
+
+
+def _print_written(written) -> None:
+    extra = [written[k] for k in ("assembly", "assembly_pdf") if written.get(k)]
+    also = "".join(f", {path}" for path in extra)
+    print(f"wrote {written['report']}{also} and {len(written['plans'])} plan file(s)")
+
+
+def _print_plan_summary(plans) -> None:
     console = _console()
-    table = Table(title="fingerplan")
-    for col in (
-        "gripper",
-        "kit",
-        "parts",
-        "gripped",
-        "configurations",
-        "utility",
-        "status",
-        "seconds",
-    ):
-        table.add_column(col)
+    columns = ("gripper", "kit", "parts", "gripped", "configurations", "utility", "status")
+    table = _table("fingerplan", (*columns, "setup s", "seconds"))
     for plan in plans:
         s = plan.summary()
         table.add_row(
@@ -390,17 +451,43 @@ def _print_plan_summary(plans) -> None:
             str(s["configurations"]),
             f"{s['utility']:.2f}",
             s["status"],
+            "-" if plan.setup is None else f"{plan.setup.seconds:.1f}",
             f"{plan.timings.get('total', 0.0):.1f}",
         )
     console.print(table)
     for plan in plans:
         for c in plan.configurations:
+            setup = ""
+            if c.setup is not None and c.setup.changeover is not None:
+                setup = f", changeover from {c.setup.previous} {c.setup.changeover.seconds:.1f} s"
             console.print(
-                f"  {plan.gripper.name} {c.id}: {c.configuration.label}  ({', '.join(c.parts)})"
+                f"  {plan.gripper.name} {c.id}: {c.configuration.label}  "
+                f"({', '.join(c.parts)}){setup}"
             )
         for p in plan.parts:
             if p.status != "gripped":
                 console.print(f"  [yellow]{p.name}[/]: {p.status}: {p.reason}")
+        if plan.stock is not None:
+            held = ", ".join(f"{i.module} {i.total}" for i in plan.stock.items)
+            cost = ""
+            if plan.stock.cost is not None:
+                cost = f"; the finger set costs {plan.stock.cost:.2f} {plan.stock.currency}"
+                if plan.stock.unpriced:
+                    cost += f" (without {', '.join(plan.stock.unpriced)}: no price)"
+            short = [i.module for i in plan.stock.items if not i.enough]
+            lack = f"; the kit lacks {', '.join(short)}" if short else ""
+            console.print(f"  {plan.gripper.name} modules to hold: {held}{cost}{lack}")
+        if plan.schedule is not None:
+            sch = plan.schedule
+            order = "in the file's order" if sch.ordered else "reordered for least setup"
+            console.print(
+                f"  schedule {sch.file} ({order}): {len(sch.rows)} lots, "
+                f"{len(sch.changeovers)} changeovers, setup {sch.setup_seconds:.1f} s "
+                f"(first build {sch.build_seconds:.1f} s), gripping {sch.gripping_seconds:.1f} s"
+            )
+            skipped = [r.part for r in sch.rows if r.configuration is None]
+            if skipped:
+                console.print(f"  [yellow]not produced, not gripped[/]: {', '.join(skipped)}")
 
 
 def _plan_rank(args) -> int:
@@ -419,8 +506,6 @@ def _plan_rank(args) -> int:
 
             atomic_write(args.json, text + "\n")
     if args.json != "-":
-        from rich.table import Table
-
         console = _console()
         for r in results:
             t = r.table()
@@ -434,18 +519,10 @@ def _plan_rank(args) -> int:
             if not r.ranked:
                 console.print(f"  [red]nothing grips it[/]: {r.part.reason or r.refused_dependent}")
                 continue
-            table = Table()
-            for col in (
-                "rank",
-                "configuration",
-                "utility",
-                "length",
-                "flex",
-                "modules",
-                "cycle",
-                "proj",
-            ):
-                table.add_column(col)
+            table = _table(
+                None,
+                ("rank", "configuration", "utility", "length", "flex", "modules", "cycle", "proj"),
+            )
             for item in r.ranked[: args.top]:
                 s = item.scores
                 table.add_row(
@@ -488,11 +565,12 @@ def cmd_whatif(args) -> int:
     if args.json:
         _print_json(data)
         return EXIT_OK
-    from rich.table import Table
-
-    table = Table(title=f"what if: {data['parts']} parts, kit {args.kit}, gripper {args.gripper}")
-    for col in ("kit", "sequences", "valid", "gripped", "configurations", "utility", "change"):
-        table.add_column(col)
+    priced = data["base"].get("cost") is not None
+    columns = ("kit", "sequences", "valid", "gripped", "configurations", "utility")
+    table = _table(
+        f"what if: {data['parts']} parts, kit {args.kit}, gripper {args.gripper}",
+        (*columns, *(("cost",) if priced else ()), "change"),
+    )
     for entry in [data["base"], *data["variants"]]:
         d = entry["delta"]
         change = (
@@ -500,6 +578,9 @@ def cmd_whatif(args) -> int:
             if entry is data["base"]
             else f"{d['gripped']:+d} parts, {d['configurations']:+d} configs, {d['utility']:+.2f}"
         )
+        if "cost" in d:
+            change += f", {d['cost']:+.2f} {entry.get('currency', '')}".rstrip()
+        cost = [f"{entry['cost']:.2f}" if entry.get("cost") is not None else "-"] if priced else []
         table.add_row(
             entry["kit"],
             f"{entry['sequences']:,}",
@@ -507,6 +588,7 @@ def cmd_whatif(args) -> int:
             str(entry["gripped"]),
             str(entry["configurations"]),
             f"{entry['utility']:.2f}",
+            *cost,
             change,
         )
     console = _console()
@@ -558,6 +640,7 @@ def cmd_demo(args) -> int:
     from fingerplan.stop import stopping_on_sigint
 
     out = Path(args.out)
+    setup = _setup_table(args)
     files = write_spectrum(out / "spectrum")
     settings = _settings(args)
     plans = []
@@ -577,6 +660,7 @@ def cmd_demo(args) -> int:
                         progress=bar.advance,
                         solver_progress=bar.solver,
                         stop=stop,
+                        setup=setup,
                     )
                 )
     written = write_outputs(
@@ -584,10 +668,12 @@ def cmd_demo(args) -> int:
         out,
         renders=not args.no_render,
         report_title="fingerplan demo: the paper's workpiece spectrum",
+        pdf=args.pdf,
     )
     _print_plan_summary(plans)
+    sheets = "".join(f", {written[k]}" for k in ("assembly", "assembly_pdf") if written.get(k))
     print(
-        f"wrote {written['report']}, {len(written['plans'])} plans, "
+        f"wrote {written['report']}{sheets}, {len(written['plans'])} plans, "
         f"{len(written['scenes'])} scenes, {len(written['images'])} images "
         f"and {len(files)} part files to {out}"
     )
@@ -597,82 +683,127 @@ def cmd_demo(args) -> int:
 # -- parser ---------------------------------------------------------------------------------
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """Build the argument parser of every subcommand."""
+def _add_output_options(p) -> None:
+    p.add_argument("--no-render", action="store_true", help="skip the 3-D renders")
+    p.add_argument(
+        "--pdf",
+        action="store_true",
+        help="also print the assembly sheets to assembly.pdf (needs Chromium)",
+    )
+    p.add_argument(
+        "--setup", metavar="FILE", help="MTM setup times: a .toml file with a [setup] table"
+    )
+
+
+def _fill(name: str, p) -> None:
+    """Add the options of subcommand ``name`` to its parser."""
+    from fingerplan.model.catalog import DEFAULT_GRIPPER, DEFAULT_KIT
+
+    if name == "catalog":
+        p.add_argument("--json", action="store_true", help="print JSON")
+        p.set_defaults(func=cmd_catalog)
+    elif name == "configs":
+        p.add_argument("--kit", default=DEFAULT_KIT, help="kit name or .toml path")
+        p.add_argument("--gripper", default=DEFAULT_GRIPPER, help="gripper name or .toml path")
+        p.add_argument("--json", action="store_true", help="print JSON")
+        p.add_argument("--list", action="store_true", help="also list every valid sequence")
+        p.set_defaults(func=cmd_configs)
+    elif name == "grasps":
+        p.add_argument("part", help="part file (STL, OBJ, PLY, ...)")
+        top = _defaults().top_grasps
+        p.add_argument("--top", type=int, default=top, help="show the N best grasps")
+        p.add_argument("--gripper", default=DEFAULT_GRIPPER, help="gripper (its force and span)")
+        p.add_argument("--kit", default=DEFAULT_KIT, help="kit (its pad and reach)")
+        _add_part_options(p)
+        p.add_argument("--json", action="store_true", help="print JSON")
+        p.add_argument("--pose", help="resting pose, a 4 x 4 file->rest matrix (JSON or a file)")
+        p.set_defaults(func=cmd_grasps)
+    elif name == "plan":
+        p.add_argument("parts", nargs="+", metavar="PART", help="part files")
+        _add_plan_options(p)
+        p.add_argument("--rank", action="store_true", help="rank every configuration for each part")
+        p.add_argument("--pose", help="with --rank: the parts' resting pose, a 4 x 4 matrix")
+        p.add_argument("--json", metavar="FILE", help="write plan.json there ('-': stdout)")
+        p.add_argument(
+            "--out", metavar="DIR", help="write plan.json, report.html, assembly sheets, renders"
+        )
+        _add_output_options(p)
+        p.add_argument(
+            "--schedule",
+            metavar="FILE.csv",
+            help="a production schedule (columns part, lot): its changeovers and times",
+        )
+        p.add_argument(
+            "--reorder",
+            action="store_true",
+            help="the schedule's lots may run in any order: find the least setup time",
+        )
+        p.set_defaults(func=cmd_plan)
+    elif name == "whatif":
+        p.add_argument("parts", nargs="+", metavar="PART", help="part files")
+        _add_plan_options(p)
+        p.add_argument(
+            "--change",
+            action="append",
+            default=[],
+            metavar="CHANGES",
+            help="a kit variant: add:NEW=LIKE[,length=L][,count=N], remove:M, count:M=N|+N, "
+            "length:M=L; join several with ';' (repeatable)",
+        )
+        p.add_argument(
+            "--try",
+            dest="try_",
+            action="append",
+            default=[],
+            metavar="CHANGE",
+            help="a single change to rank (repeatable; default: one more of each module)",
+        )
+        p.add_argument("--json", action="store_true", help="print JSON")
+        p.set_defaults(func=cmd_whatif)
+    elif name == "check":
+        p.add_argument("plan", help="a plan.json file")
+        p.add_argument("--json", action="store_true", help="print JSON")
+        p.set_defaults(func=cmd_check)
+    elif name == "demo":
+        p.add_argument("--out", default="fingerplan-demo", metavar="DIR", help="output directory")
+        p.add_argument("--kit", default=DEFAULT_KIT, help="kit name or .toml path")
+        _add_solver_options(p, "seconds per optimiser run")
+        p.add_argument("--executor", default="local", help="where parts are prepared")
+        _add_output_options(p)
+        _add_part_options(p)
+        p.set_defaults(func=cmd_demo, json=None)
+
+
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """Build the argument parser.
+
+    Parameters
+    ----------
+    command : str, optional
+        Fill in only this subcommand's options (``""``: none, for the top-level help);
+        default every subcommand's.
+    """
     parser = _Parser(
         prog="fingerplan",
         description="Configure gripper fingers from a modular construction kit.",
     )
     parser.add_argument("--debug", action="store_true", help="show tracebacks and debug logs")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-
-    p = sub.add_parser("catalog", help="list the built-in kits and grippers")
-    p.add_argument("--json", action="store_true", help="print JSON")
-    p.set_defaults(func=cmd_catalog)
-
-    p = sub.add_parser("configs", help="count a kit's module sequences a gripper accepts")
-    p.add_argument("--kit", default=DEFAULT_KIT, help="kit name or .toml path")
-    p.add_argument("--gripper", default=DEFAULT_GRIPPER, help="gripper name or .toml path")
-    p.add_argument("--json", action="store_true", help="print JSON")
-    p.add_argument("--list", action="store_true", help="also list every valid sequence")
-    p.set_defaults(func=cmd_configs)
-
-    p = sub.add_parser("grasps", help="find where a part can be gripped, and how well")
-    p.add_argument("part", help="part file (STL, OBJ, PLY, ...)")
-    p.add_argument("--top", type=int, default=DEFAULTS.top_grasps, help="show the N best grasps")
-    p.add_argument("--gripper", default=DEFAULT_GRIPPER, help="gripper (its force and span)")
-    p.add_argument("--kit", default=DEFAULT_KIT, help="kit (its pad and reach)")
-    _add_part_options(p)
-    p.add_argument("--json", action="store_true", help="print JSON")
-    p.add_argument("--pose", help="resting pose, a 4 x 4 file->rest matrix (JSON or a file)")
-    p.set_defaults(func=cmd_grasps)
-
-    p = sub.add_parser("plan", help="plan the fewest configurations that grip a part family")
-    p.add_argument("parts", nargs="+", metavar="PART", help="part files")
-    _add_plan_options(p)
-    p.add_argument("--rank", action="store_true", help="rank every configuration for each part")
-    p.add_argument("--pose", help="with --rank: the parts' resting pose, a 4 x 4 matrix")
-    p.add_argument("--json", metavar="FILE", help="write plan.json there ('-': stdout)")
-    p.add_argument("--out", metavar="DIR", help="write plan.json, report.html and renders")
-    p.add_argument("--no-render", action="store_true", help="skip the 3-D renders")
-    p.set_defaults(func=cmd_plan)
-
-    p = sub.add_parser("whatif", help="compare changed kits on a part family")
-    p.add_argument("parts", nargs="+", metavar="PART", help="part files")
-    _add_plan_options(p)
-    p.add_argument(
-        "--change",
-        action="append",
-        default=[],
-        metavar="CHANGES",
-        help="a kit variant: add:NEW=LIKE[,length=L][,count=N], remove:M, count:M=N|+N, "
-        "length:M=L; join several with ';' (repeatable)",
-    )
-    p.add_argument(
-        "--try",
-        dest="try_",
-        action="append",
-        default=[],
-        metavar="CHANGE",
-        help="a single change to rank (repeatable; default: one more of each module)",
-    )
-    p.add_argument("--json", action="store_true", help="print JSON")
-    p.set_defaults(func=cmd_whatif)
-
-    p = sub.add_parser("check", help="re-check a plan.json without the optimiser")
-    p.add_argument("plan", help="a plan.json file")
-    p.add_argument("--json", action="store_true", help="print JSON")
-    p.set_defaults(func=cmd_check)
-
-    p = sub.add_parser("demo", help="plan the paper's workpiece spectrum and write a report")
-    p.add_argument("--out", default="fingerplan-demo", metavar="DIR", help="output directory")
-    p.add_argument("--kit", default=DEFAULT_KIT, help="kit name or .toml path")
-    _add_solver_options(p, "seconds per optimiser run")
-    p.add_argument("--executor", default="local", help="where parts are prepared")
-    p.add_argument("--no-render", action="store_true", help="skip the 3-D renders")
-    _add_part_options(p)
-    p.set_defaults(func=cmd_demo, json=None)
+    for name, text in COMMANDS.items():
+        p = sub.add_parser(name, help=text)
+        if command is None or command == name:
+            _fill(name, p)
     return parser
+
+
+def _command(argv) -> str:
+    """Return the subcommand named in ``argv`` (its first word not an option), or ``""``."""
+    for word in argv:
+        if word in COMMANDS:
+            return word
+        if not word.startswith("-"):
+            return ""
+    return ""
 
 
 def main(argv=None) -> int:
@@ -683,7 +814,8 @@ def main(argv=None) -> int:
     argv : list of str, optional
         Arguments without the program name; default ``sys.argv[1:]``.
     """
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(_command(argv))
     try:
         args = parser.parse_args(argv)
     except SystemExit as stop:
@@ -695,6 +827,8 @@ def main(argv=None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return EXIT_USAGE
+    from fingerplan.model import FingerplanError
+
     try:
         return args.func(args)
     except FingerplanError as error:

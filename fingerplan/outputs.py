@@ -72,8 +72,10 @@ def render_configuration(plan, config_id: str, views=("front", "iso")) -> tuple[
     return renders, scene.export(file_type="glb")
 
 
-def write_outputs(plans, out_dir, *, stem="plan", renders=True, report_title=None) -> dict:
-    """Write plan JSON files, the report and, with ``renders``, GLB scenes and PNGs.
+def write_outputs(
+    plans, out_dir, *, stem="plan", renders=True, report_title=None, pdf=False
+) -> dict:
+    """Write plan JSON files, the report, the assembly sheets and, with ``renders``, scenes.
 
     Parameters
     ----------
@@ -82,39 +84,55 @@ def write_outputs(plans, out_dir, *, stem="plan", renders=True, report_title=Non
     stem : str
         ``plan.json`` for one plan; ``plan-<gripper>.json`` for several.
     renders : bool
-        Draw the configurations (needs matplotlib, the ``viz`` extra).
+        Draw the configurations and the assembly steps, and put a 3-D viewer of each
+        configuration's scene in the report (needs matplotlib, the ``viz`` extra).
     report_title : str, optional
+    pdf : bool
+        Also print the assembly sheets to ``assembly.pdf`` with headless Chromium.
 
     Returns
     -------
     dict
-        ``{"plans": [...], "report": path, "scenes": [...], "images": [...]}``.
+        ``{"plans": [...], "report": path, "assembly": path, "assembly_pdf": path or None,
+        "scenes": [...], "images": [...]}``.
     """
+    from fingerplan.assembly import assembly_html
     from fingerplan.plan import plan_json
     from fingerplan.report.html import report_html
 
     plans = plans if isinstance(plans, (list, tuple)) else [plans]
     out_dir = Path(out_dir)
-    written: dict = {"plans": [], "scenes": [], "images": []}
-    all_renders, dicts = [], []
+    written: dict = {"plans": [], "scenes": [], "images": [], "assembly_pdf": None}
+    all_renders, all_scenes, dicts = [], [], []
+    drawn = renders
     for plan in plans:
         suffix = "" if len(plans) == 1 else f"-{plan.gripper.name}"
         data = plan.to_dict()
         written["plans"].append(atomic_write(out_dir / f"{stem}{suffix}.json", plan_json(data)))
-        pictures = {}
-        if renders:
+        pictures, scenes = {}, {}
+        if drawn:
             for config in plan.configurations:
                 try:
                     views, glb = render_configuration(plan, config.id)
                 except ImportError as error:
                     log.warning("renders skipped (%s); install fingerplan[viz]", error)
+                    drawn = False
                     break
                 pictures[config.id] = views
+                scenes[config.id] = glb
                 base = f"{config.id}{suffix}"
                 written["scenes"].append(atomic_write(out_dir / f"{base}.glb", glb))
                 written["images"].append(atomic_write(out_dir / f"{base}.png", views["iso"]))
         all_renders.append(pictures)
+        all_scenes.append(scenes)
         dicts.append(data)
-    page = report_html(dicts, all_renders, title=report_title)
+    page = report_html(dicts, all_renders, title=report_title, scenes=all_scenes)
     written["report"] = atomic_write(out_dir / "report.html", page)
+    title = f"{report_title or 'fingerplan'}: assembly sheets"
+    sheets = assembly_html(plans, pictures=drawn, title=title)
+    written["assembly"] = atomic_write(out_dir / "assembly.html", sheets)
+    if pdf:
+        from fingerplan.report.pdf import print_pdf
+
+        written["assembly_pdf"] = print_pdf(written["assembly"], out_dir / "assembly.pdf")
     return written

@@ -136,3 +136,81 @@ def scene_triangles(scene: trimesh.Scene, skip=("table",)):
     if not triangles:
         return np.zeros((0, 3, 3)), np.zeros((0, 4))
     return np.concatenate(triangles), np.concatenate(colors)
+
+
+ASSEMBLY_COLORS = {
+    "built": (175, 175, 180, 255),
+    "new": (245, 200, 30, 255),
+    "tip": (210, 40, 40, 255),
+    "arrow": (30, 150, 60, 255),
+    "bolt": (25, 25, 25, 255),
+    "jaw": (60, 110, 200, 255),
+}
+"""Colours of an assembly step: modules already mounted grey, this step's yellow, the
+fingertip red, the arrow to where the next module goes green, the locking bolt black and
+the gripper jaw blue."""
+
+
+def _arrow(start, direction, length: float, color) -> trimesh.Trimesh:
+    """Return an arrow from ``start`` along an axis ``direction`` (G): shaft and head."""
+    direction = np.asarray(direction, float)
+    direction = direction / np.linalg.norm(direction)
+    shaft = trimesh.creation.cylinder(radius=1.8, height=0.7 * length, sections=12)
+    shaft.apply_translation((0, 0, 0.35 * length))
+    head = trimesh.creation.cone(radius=4.5, height=0.3 * length, sections=16)
+    head.apply_translation((0, 0, 0.7 * length))
+    mesh = trimesh.util.concatenate([shaft, head])
+    align = trimesh.geometry.align_vectors([0, 0, 1], direction)
+    mesh.apply_transform(align)
+    mesh.apply_translation(np.asarray(start, float))
+    mesh.visual.face_colors = color
+    return mesh
+
+
+def assembly_scene(boxes, new_row: int, tip_row: int, arrow=None, bolt=None, jaw=None):
+    """Build the scene of one assembly step: the chain mounted so far on one finger.
+
+    Parameters
+    ----------
+    boxes : (k, 6) float
+        The boxes of the modules mounted so far, base first, in G (mm).
+    new_row : int
+        The row mounted in this step (drawn in the highlight colour).
+    tip_row : int
+        The fingertip's row, or -1.
+    arrow : ((3,) float, (3,) int), optional
+        Start and direction of the arrow that shows the new module's output (where the
+        next module goes, or the pad of the fingertip).
+    bolt : ((3,) float, (3,) int), optional
+        Where the new module's locking bolt sits (on the face of its input interface) and
+        the direction it points out of the module.
+    jaw : (6,) float, optional
+        A box standing for the gripper jaw the finger is mounted on.
+
+    Returns
+    -------
+    trimesh.Scene
+        In the view frame (y up, gripper on top).
+    """
+    scene = trimesh.Scene()
+
+    def add(mesh, name):
+        mesh.apply_transform(G_TO_VIEW)
+        scene.add_geometry(mesh, node_name=name, geom_name=name)
+
+    if jaw is not None:
+        add(_box_mesh(jaw, ASSEMBLY_COLORS["jaw"]), "jaw")
+    for row, box in enumerate(np.asarray(boxes, float)):
+        kind = "new" if row == new_row else ("tip" if row == tip_row else "built")
+        add(_box_mesh(box, ASSEMBLY_COLORS[kind]), f"module_{row}")
+    if arrow is not None:
+        add(_arrow(arrow[0], arrow[1], 28.0, ASSEMBLY_COLORS["arrow"]), "arrow")
+    if bolt is not None:
+        point, out = np.asarray(bolt[0], float), np.asarray(bolt[1], float)
+        pin = trimesh.creation.cylinder(radius=3.0, height=9.0, sections=12)
+        pin.apply_translation((0, 0, 4.5))
+        pin.apply_transform(trimesh.geometry.align_vectors([0, 0, 1], out))
+        pin.apply_translation(point)
+        pin.visual.face_colors = ASSEMBLY_COLORS["bolt"]
+        add(pin, "bolt")
+    return scene

@@ -96,7 +96,7 @@ def pareto_png(pareto: list, chosen: int | None = None) -> bytes | None:
     return buffer.getvalue()
 
 
-def report_html(plans, renders=None, title: str | None = None) -> str:
+def report_html(plans, renders=None, title: str | None = None, scenes=None) -> str:
     """Return the report page of one or more plans.
 
     Parameters
@@ -109,12 +109,20 @@ def report_html(plans, renders=None, title: str | None = None) -> str:
     """
     if isinstance(plans, dict):
         plans, renders = [plans], [renders or {}]
+        scenes = [scenes] if isinstance(scenes, dict) else scenes
     renders = renders or [{} for _ in plans]
+    scenes = scenes or [{} for _ in plans]
+    viewers = any(scenes)
     if title is None:
         title = _title(plans[0]) if len(plans) == 1 else f"fingerplan: {len(plans)} plans"
+    head = ""
+    if viewers:
+        from fingerplan.report.viewer import viewer_head
+
+        head = viewer_head()
     out = [
         "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>",
-        f"<title>{html.escape(title)}</title><style>{_CSS}</style></head><body>",
+        f"<title>{html.escape(title)}</title><style>{_CSS}</style>{head}</head><body>",
         f"<h1>{html.escape(title)}</h1>",
     ]
     if len(plans) > 1:
@@ -122,16 +130,24 @@ def report_html(plans, renders=None, title: str | None = None) -> str:
         for i, plan in enumerate(plans):
             out.append(f"<li><a href='#plan-{i}'>{html.escape(_title(plan))}</a></li>")
         out.append("</ul>")
-    for i, (plan, pics) in enumerate(zip(plans, renders, strict=True)):
+    for i, (plan, pics, glbs) in enumerate(zip(plans, renders, scenes, strict=True)):
         out.append(f"<section id='plan-{i}'>")
         if len(plans) > 1:
             out.append(f"<h1>{html.escape(_title(plan))}</h1>")
-        out.extend(_section(plan, pics or {}, i))
+        out.extend(_section(plan, pics or {}, i, glbs or {}))
         out.append("</section>")
     out.append(
         f"<p class='muted'>fingerplan {html.escape(str(plans[0].get('fingerplan', '')))}; "
         "lengths in mm, forces in N, masses in kg, times in s.</p>"
     )
+    if viewers:
+        from fingerplan.report.viewer import THREE_VERSION, viewer_script
+
+        out.append(
+            f"<p class='muted'>3-D views: three.js {THREE_VERSION} (MIT licence, "
+            "&copy; 2010-2024 three.js authors), embedded in this page.</p>"
+        )
+        out.append(viewer_script())
     out.append("</body></html>")
     return "\n".join(out)
 
@@ -143,7 +159,7 @@ def _title(plan: dict) -> str:
     return f"fingerplan: {len(parts)} parts, {gripper}, kit {kit}"
 
 
-def _section(plan: dict, renders: dict, number: int) -> list:
+def _section(plan: dict, renders: dict, number: int, scenes: dict | None = None) -> list:
     """Return the HTML of one plan, as a list of fragments."""
     objective = plan.get("objective", {})
     parts = plan.get("parts", [])
@@ -202,6 +218,10 @@ def _section(plan: dict, renders: dict, number: int) -> list:
                 if view in pics:
                     out.append(_img(pics[view], f"{cid} {view} view"))
             out.append("</div>")
+        if scenes and cid in scenes:
+            from fingerplan.report.viewer import viewer_block
+
+            out.append(viewer_block(f"glb-{number}-{cid}", scenes[cid], f"{cid} in 3-D"))
         rows = [
             [i + 1, html.escape(r), html.escape(lft)]
             for i, (r, lft) in enumerate(zip(c["right"], c["left"], strict=True))

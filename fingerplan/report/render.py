@@ -10,7 +10,7 @@ import io
 
 import numpy as np
 
-__all__ = ["VIEWS", "render_png"]
+__all__ = ["VIEWS", "render_png", "view_from"]
 
 VIEWS = {
     # (elevation, azimuth) in degrees of matplotlib's 3-D camera, for a y-up scene.
@@ -19,8 +19,25 @@ VIEWS = {
 }
 
 
+def view_from(direction) -> tuple[float, float]:
+    """Return the (elevation, azimuth) of a camera looking from ``direction`` (gripper frame G).
+
+    The renders show G turned so that the gripper is on top: matplotlib's x, y, z are G's
+    x, -y and -z.
+    """
+    d = np.asarray(direction, float)
+    x, y, z = d[0], -d[1], -d[2]
+    elevation = np.degrees(np.arctan2(z, np.hypot(x, y)))
+    azimuth = np.degrees(np.arctan2(y, x))
+    return float(elevation), float(azimuth)
+
+
 def render_png(
-    triangles: np.ndarray, colors: np.ndarray, view: str = "iso", size=(640, 480), title=None
+    triangles: np.ndarray,
+    colors: np.ndarray,
+    view: str | tuple = "iso",
+    size=(640, 480),
+    title=None,
 ) -> bytes:
     """Draw triangles and return PNG bytes.
 
@@ -30,7 +47,8 @@ def render_png(
         Vertices in a y-up frame, mm.
     colors : (n, 4) float
         RGBA 0..1 per triangle.
-    view : {"front", "iso"}
+    view : {"front", "iso"} or (float, float)
+        A named view, or the camera's (elevation, azimuth) in degrees.
     size : (int, int)
         Pixels.
     title : str, optional
@@ -56,7 +74,7 @@ def render_png(
     dpi = 100
     fig = plt.figure(figsize=(size[0] / dpi, size[1] / dpi), dpi=dpi)
     ax = fig.add_subplot(projection="3d")
-    elev, azim = VIEWS[view]
+    elev, azim = VIEWS[view] if isinstance(view, str) else view
     ax.view_init(elev=elev, azim=azim)
     if view == "front":
         ax.set_proj_type("ortho")

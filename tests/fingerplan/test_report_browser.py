@@ -102,9 +102,11 @@ class DevTools:
         A fresh user-data directory.
     log : path
         File for Chromium's own stderr.
+    flags : sequence of str
+        Chromium's flags (default :data:`FLAGS`).
     """
 
-    def __init__(self, binary, profile, log):
+    def __init__(self, binary, profile, log, flags=FLAGS):
         commands_r, commands_w = os.pipe()
         replies_r, replies_w = os.pipe()
         # Keep the child's ends away from 3 and 4, so placing them there clobbers nothing.
@@ -120,7 +122,7 @@ class DevTools:
         self.log = log
         self._log_file = open(log, "wb")
         self.process = subprocess.Popen(
-            [binary, *FLAGS, f"--user-data-dir={profile}", "about:blank"],
+            [binary, *flags, f"--user-data-dir={profile}", "about:blank"],
             stdin=subprocess.DEVNULL,
             stdout=self._log_file,
             stderr=self._log_file,
