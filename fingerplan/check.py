@@ -542,7 +542,9 @@ def _check_schedule(data: dict, context: CheckContext) -> list:
             f"the schedule's setup takes {setup:.6f} s, not {schedule.get('setup_seconds')}"
         )
     gripping = sum(r["lot"] * r["cycle_seconds"] for r in rows if r.get("cycle_seconds"))
-    if abs(gripping - float(schedule.get("gripping_seconds", -1.0))) > 1e-6 * max(1.0, gripping):
+    # Each cycle time is rounded to 1e-6 s in plan.json: so may each lot's share be.
+    pieces = sum(r["lot"] for r in rows if isinstance(r.get("lot"), int))
+    if abs(gripping - float(schedule.get("gripping_seconds", -1.0))) > 1e-6 * (1 + pieces):
         problems.append("the schedule's gripping time is not the sum of lot times cycle time")
     first = next((r["configuration"] for r in rows if r["configuration"]), None)
     build = 0.0 if first is None else times.build(configs[first]).seconds

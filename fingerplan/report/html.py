@@ -66,34 +66,187 @@ def _reasons(reasons: dict) -> str:
     return "; ".join(parts)
 
 
-def pareto_png(pareto: list, chosen: int | None = None) -> bytes | None:
-    """Plot the Pareto front (utility and parts gripped per number of configurations)."""
+def pareto_png(pareto: list, chosen: int | None = None, setup_front=None) -> bytes | None:
+    """Plot the Pareto fronts: utility and parts gripped per number of configurations.
+
+    Where the plan has one, utility against setup time is drawn beside it (one figure).
+    """
     points = [p for p in pareto if "utility" in p]
-    if not points:
+    front = [p for p in (setup_front or []) if "utility" in p]
+    if not points and not front:
         return None
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    k = [p["configurations"] for p in points]
-    utility = [p["utility"] for p in points]
-    gripped = [p["gripped"] for p in points]
-    fig, ax = plt.subplots(figsize=(6, 3.2), dpi=100)
-    ax.plot(k, utility, "o-", color="#3c6ec8", label="total utility")
-    ax.set_xlabel("configurations (at most)")
-    ax.set_ylabel("total utility", color="#3c6ec8")
-    ax.set_xticks(k)
-    twin = ax.twinx()
-    twin.plot(k, gripped, "s--", color="#f5962a", label="parts gripped")
-    twin.set_ylabel("parts gripped", color="#f5962a")
-    if chosen is not None and chosen in k:
-        ax.axvline(chosen, color="#888", linestyle=":", linewidth=1)
+    panels = int(bool(points)) + int(bool(front))
+    fig, grid = plt.subplots(1, panels, figsize=(6 * panels, 3.2), dpi=100, squeeze=False)
+    axes = list(grid[0])
+    if points:
+        ax = axes.pop(0)
+        k = [p["configurations"] for p in points]
+        utility = [p["utility"] for p in points]
+        gripped = [p["gripped"] for p in points]
+        ax.plot(k, utility, "o-", color="#3c6ec8", label="total utility")
+        ax.set_xlabel("configurations (at most)")
+        ax.set_ylabel("total utility", color="#3c6ec8")
+        ax.set_xticks(k)
+        twin = ax.twinx()
+        twin.plot(k, gripped, "s--", color="#f5962a", label="parts gripped")
+        twin.set_ylabel("parts gripped", color="#f5962a")
+        if chosen is not None and chosen in k:
+            ax.axvline(chosen, color="#888", linestyle=":", linewidth=1)
+    if front:
+        ax = axes.pop(0)
+        seconds = [p["setup_seconds"] for p in front]
+        utility = [p["utility"] for p in front]
+        ax.step(seconds, utility, where="post", color="#3c6ec8", linewidth=1)
+        proven = [p.get("status") == "OPTIMAL" for p in front]
+        for x, y, ok, p in zip(seconds, utility, proven, front, strict=True):
+            ax.plot(x, y, "o" if ok else "o", mfc="#3c6ec8" if ok else "white", color="#3c6ec8")
+            ax.annotate(
+                f"{p['gripped']} parts, {len(p['configurations'])} cfg",
+                (x, y),
+                textcoords="offset points",
+                xytext=(4, -10),
+                fontsize=7,
+            )
+            if p.get("plan"):
+                ax.axvline(x, color="#888", linestyle=":", linewidth=1)
+        ax.set_xlabel("setup time, s (changeovers in the best order)")
+        ax.set_ylabel("total utility")
+        ax.set_title("utility against setup time (hollow: not proven)", fontsize=9)
     fig.tight_layout()
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png")
     plt.close(fig)
     return buffer.getvalue()
+
+
+def _operations(ops: dict) -> str:
+    return ", ".join(f"{n} {op.replace('_', ' ')}" for op, n in ops.items())
+
+
+def _shop_floor(plan: dict, number: int) -> list:
+    """Return the setup times, the MTM table, stock and cost, and the schedule of a plan."""
+    out = []
+    setup = plan.get("setup")
+    configs = plan.get("configurations", [])
+    if setup:
+        out.append(f"<h2 id='setup-{number}'>Setup times</h2>")
+        rows = []
+        for c in configs:
+            s = c.get("setup", {})
+            change = s.get("changeover") or {}
+            rows.append(
+                [
+                    html.escape(c["id"]),
+                    _fmt(s.get("build", {}).get("seconds"), 1),
+                    html.escape(str(change.get("from", "&ndash;") or "&ndash;")),
+                    _fmt(change.get("seconds"), 1),
+                    html.escape(_operations(change.get("operations", {}))),
+                ]
+            )
+        out.append(
+            _table(
+                ["configuration", "build s", "changeover from", "changeover s", "operations"],
+                rows,
+                numeric=(1, 3),
+            )
+        )
+        order = "proven least" if setup.get("order") == "exact" else "greedy"
+        out.append(
+            f"<p>Total setup time over the setup order ({order}): "
+            f"<b>{setup['seconds']:.1f} s</b> in {setup['changeovers']} changeover(s), both "
+            "fingers. The assembly sheets (assembly.html) list each changeover's steps.</p>"
+        )
+        table = setup.get("table", {})
+        tmu = table.get("tmu_seconds", 0.036)
+        rows = []
+        for op, codes in table.get("operations", {}).items():
+            total = sum(table["blocks"][c] for c in codes)
+            rows.append(
+                [
+                    html.escape(op.replace("_", " ")),
+                    html.escape(" ".join(codes)),
+                    _fmt(float(total), 1),
+                    _fmt(total * tmu, 2),
+                ]
+            )
+        out.append(
+            f"<p class='muted'>MTM-1 building blocks (1 TMU = {tmu} s) from "
+            f"{html.escape(table.get('file', ''))}: {html.escape(table.get('source', ''))}. "
+            f"Assumed: {html.escape(', '.join(table.get('assumed', [])) or 'nothing')}.</p>"
+        )
+        out.append(_table(["operation", "MTM blocks", "TMU", "seconds"], rows, numeric=(2, 3)))
+    stock = plan.get("stock")
+    if stock:
+        out.append(f"<h2 id='stock-{number}'>Stock and cost</h2>")
+        priced = "cost" in stock
+        rows = []
+        for item in stock.get("modules", []):
+            row = [
+                html.escape(item["module"]),
+                item["right"],
+                item["left"],
+                item["total"],
+                item["kit_per_finger"],
+                "yes" if item["enough"] else "<span class='bad'>no</span>",
+            ]
+            if priced:
+                row.append(_fmt(item.get("price")))
+            rows.append(row)
+        headers = ["module", "right finger", "left finger", "in all", "kit, per finger", "enough"]
+        out.append(
+            "<p>The modules to hold so that every configuration can be built: for each, the "
+            "most any one configuration uses.</p>"
+        )
+        out.append(
+            _table(headers + (["price"] if priced else []), rows, numeric=(1, 2, 3, 4, 6))
+        )
+        if priced:
+            missing = stock.get("unpriced") or []
+            note = f" (no price for {html.escape(', '.join(missing))})" if missing else ""
+            out.append(
+                f"<p>The finger set costs <b>{stock['cost']:.2f} "
+                f"{html.escape(stock.get('currency', ''))}</b>{note}.</p>"
+            )
+    schedule = plan.get("schedule")
+    if schedule:
+        out.append(f"<h2 id='schedule-{number}'>Production schedule</h2>")
+        how = {"given": "in the file's order", "exact": "reordered for the least setup time"}
+        out.append(
+            f"<p>{html.escape(schedule['file'])}, "
+            f"{how.get(schedule['order'], 'reordered (greedy)')}: first "
+            f"{html.escape(str(schedule.get('first')))} (built in "
+            f"{schedule['build_seconds']:.1f} s), {len(schedule['changeovers'])} changeover(s) "
+            f"taking <b>{schedule['setup_seconds']:.1f} s</b>, gripping "
+            f"<b>{schedule['gripping_seconds']:.1f} s</b>.</p>"
+        )
+        changes = {c["row"]: c for c in schedule["changeovers"]}
+        lines: list = []
+        for k, r in enumerate(schedule["rows"]):
+            change = changes.get(k)
+            lines.append(
+                [
+                    k + 1,
+                    html.escape(r["part"]),
+                    r["lot"],
+                    html.escape(str(r["configuration"] or "not gripped")),
+                    _fmt(r.get("cycle_seconds"), 3),
+                    "" if change is None else f"{change['from']} &rarr; {change['to']}: "
+                    f"{change['seconds']:.1f} s",
+                ]
+            )
+        out.append(
+            _table(
+                ["#", "part", "lot", "configuration", "cycle s per piece", "changeover before"],
+                lines,
+                numeric=(0, 2, 4),
+            )
+        )
+    return out
 
 
 def report_html(plans, renders=None, title: str | None = None, scenes=None) -> str:
@@ -229,9 +382,11 @@ def _section(plan: dict, renders: dict, number: int, scenes: dict | None = None)
         out.append("<p>Modules in mounting order (base first):</p>")
         out.append(_table(["#", "right finger", "left finger"], rows, numeric=(0,)))
         if c.get("changes_from_previous") is not None:
+            change = (c.get("setup") or {}).get("changeover")
+            seconds = "" if not change else f", {change['seconds']:.1f} s of setup"
             out.append(
                 f"<p class='muted'>Module changes from the previous configuration: "
-                f"{c['changes_from_previous']}</p>"
+                f"{c['changes_from_previous']}{seconds}</p>"
             )
         served = by_id.get(cid, [])
         score_rows = []
@@ -270,6 +425,7 @@ def _section(plan: dict, renders: dict, number: int, scenes: dict | None = None)
         out.append("</div>")
 
     missed = [p for p in parts if p.get("status") != "gripped"]
+    out.extend(_shop_floor(plan, number))
     out.append(f"<h2 id='ungrippable-{number}'>Parts not gripped</h2>")
     if missed:
         rows = [
@@ -286,7 +442,7 @@ def _section(plan: dict, renders: dict, number: int, scenes: dict | None = None)
         out.append("<p class='ok'>Every part is gripped.</p>")
 
     out.append(f"<h2 id='pareto-{number}'>Pareto front</h2>")
-    png = pareto_png(plan.get("pareto", []), len(configs))
+    png = pareto_png(plan.get("pareto", []), len(configs), plan.get("setup_front"))
     if png:
         out.append(_img(png, "Pareto front"))
     rows = [
@@ -303,6 +459,29 @@ def _section(plan: dict, renders: dict, number: int, scenes: dict | None = None)
             ["configurations (at most)", "gripped", "utility", "status"], rows, numeric=(0, 1, 2)
         )
     )
+    front = plan.get("setup_front") or []
+    if front:
+        rows = [
+            [
+                _fmt(p["setup_seconds"], 1),
+                p["gripped"],
+                _fmt(p["utility"]),
+                html.escape(", ".join("-".join(c) for c in p["configurations"])),
+                html.escape(p["status"]) + (" (this plan)" if p.get("plan") else ""),
+            ]
+            for p in front
+        ]
+        out.append(
+            "<p>Utility against setup time: each point the best plan whose changeovers, in "
+            "their best order, take at most that long.</p>"
+        )
+        out.append(
+            _table(
+                ["setup s", "gripped", "utility", "configurations", "status"],
+                rows,
+                numeric=(0, 1, 2),
+            )
+        )
 
     out.append(f"<h2 id='timings-{number}'>Timings</h2>")
     timings = plan.get("timings", {})
