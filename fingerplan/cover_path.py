@@ -7,6 +7,7 @@ CP-SAT cover asks the :class:`~fingerplan.verify.VerifierChain` about what it pr
 
 from __future__ import annotations
 
+import time
 from dataclasses import replace
 
 import numpy as np
@@ -29,7 +30,7 @@ from fingerplan.results import (
     StageReport,
     UtilityScores,
 )
-from fingerplan.setup_times import changeover_cost, setup_times, with_setup
+from fingerplan.setup_times import changeover_cost, setup_front_of, setup_times, with_setup
 from fingerplan.solvers.cover import UTILITY_SCALE, CoverData, module_changes, solve_cover
 from fingerplan.solvers.settings import cover_settings
 from fingerplan.stop import StopRequest
@@ -143,9 +144,15 @@ def solve(
         stop=stop,
     )
     plan = assemble(kit, gripper, settings, chains, stages, candidates, data, index, cover, chain)
+    timings = {"cover": cover.solve_seconds}
     if times is not None:
         plan = with_setup(plan, times)
-    timings = {"cover": cover.solve_seconds, **chain.seconds}
+        if pareto and not cover.stopped and cover.gripped:
+            t = time.perf_counter()
+            front = setup_front_of(plan, data, ask, times, cover.assignment, stop)
+            plan = replace(plan, setup_front=front)
+            timings["setup_front"] = time.perf_counter() - t
+    timings.update(chain.seconds)
     stopped = bool(cover.stopped or (stop is not None and stop.requested))
     return replace(plan, timings=timings, interrupted=stopped)
 

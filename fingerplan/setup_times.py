@@ -13,11 +13,31 @@ from dataclasses import replace
 from fingerplan.model import Kit
 from fingerplan.model.catalog import load_setup
 from fingerplan.model.setup import SetupTable, SetupTimes
-from fingerplan.results import ConfigurationSetup, Plan, PlanSetup
-from fingerplan.solvers.cover import module_changes
+from fingerplan.model.status import PlanStatus
+from fingerplan.results import ConfigurationSetup, Plan, PlanSetup, SetupFrontPoint
+from fingerplan.solvers.cover import CoverData, module_changes
 from fingerplan.solvers.ordering import EXACT_UP_TO
+from fingerplan.solvers.setup_front import FrontSettings, setup_front
 
-__all__ = ["ORDER_WEIGHT", "setup_times", "changeover_cost", "with_setup", "with_table"]
+__all__ = [
+    "ORDER_WEIGHT",
+    "FRONT_SHARE",
+    "FRONT_MIN",
+    "FRONT_EXTRA",
+    "setup_times",
+    "changeover_cost",
+    "with_setup",
+    "with_table",
+    "setup_front_of",
+]
+
+FRONT_SHARE = 0.25
+"""Share of the time limit the front of utility against setup time may take."""
+FRONT_MIN = 4.0
+"""Least seconds of that front."""
+FRONT_EXTRA = 2
+"""The front's plans may use this many configurations more than the plan (as the Pareto
+front of utility against configurations does)."""
 
 ORDER_WEIGHT = 10**6
 """Setup orders compare hundredths of a TMU first and module changes second."""
@@ -72,3 +92,54 @@ def with_setup(plan: Plan, times: SetupTimes) -> Plan:
         exact=len(configs) <= EXACT_UP_TO,
     )
     return replace(plan, configurations=tuple(configs), setup=total)
+
+
+def setup_front_of(
+    plan: Plan, data: CoverData, oracle, times: SetupTimes, anchor=None, stop=None
+) -> tuple:
+    """Solve the front of utility against setup time for a plan's cover instance.
+
+    Returns
+    -------
+    tuple of SetupFrontPoint
+        By rising setup time; the point whose configurations are the plan's is marked.
+    """
+    names = plan.kit.names
+    sequences = [tuple(names[i] for i in s) for s in data.sequences]
+    settings = plan.settings
+    most = len(plan.configurations) + FRONT_EXTRA
+    if settings.max_configs is not None:
+        most = min(most, settings.max_configs)
+    options = FrontSettings(
+        time_limit=max(FRONT_MIN, settings.time_limit * FRONT_SHARE),
+        max_configs=most,
+        workers=settings.workers,
+        seed=settings.seed,
+    )
+    points = setup_front(
+        data,
+        oracle,
+        lambda a, b: times.units(sequences[a], sequences[b]),
+        options,
+        anchor=anchor,
+        stop=stop,
+    )
+    own = {c.configuration.sequence for c in plan.configurations}
+    base, tip = plan.kit.base.name, plan.kit.tip.name
+    out = []
+    for point in points:
+        order = [sequences[s] for s in point.sequences]
+        seconds = sum(
+            times.changeover(a, b).seconds for a, b in zip(order, order[1:], strict=False)
+        )
+        out.append(
+            SetupFrontPoint(
+                setup_seconds=float(seconds),
+                gripped=point.gripped,
+                utility=point.utility,
+                configurations=tuple((base, *s, tip) for s in order),
+                status=PlanStatus(point.status),
+                plan=set(order) == own,
+            )
+        )
+    return tuple(out)

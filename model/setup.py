@@ -290,6 +290,7 @@ class SetupTimes:
         self._tmu = {op: table.tmu(op) for op in OPERATIONS}
         self._units = {op: table.units(op) for op in OPERATIONS}
         self._cache: dict = {}
+        self._units_cache: dict = {}
 
     def _turn_operation(self, a: str, b: str) -> str | None:
         q = self._turn.get((a, b))
@@ -427,5 +428,50 @@ class SetupTimes:
         return self._cache[key]
 
     def units(self, a, b) -> int:
-        """Time of the changeover from ``a`` to ``b`` in hundredths of a TMU."""
-        return self.changeover(a, b).units
+        """Time of the changeover from ``a`` to ``b`` in hundredths of a TMU.
+
+        The same least time as :meth:`changeover` finds, without building its steps (for
+        the many pairs an optimiser compares).
+        """
+        a, b = tuple(a), tuple(b)
+        key = (a, b)
+        if key not in self._units_cache:
+            right = self._finger_units(a, b)
+            left = self._finger_units(self._mirrored(a), self._mirrored(b))
+            self._units_cache[key] = right[0] + left[0]
+        return self._units_cache[key]
+
+    def _finger_units(self, a: tuple, b: tuple) -> tuple:
+        """Return (units, steps) of :meth:`_finger`'s choice, by the same recursion."""
+        tip = self.kit.tip.name
+        old, new = (*a, tip), (*b, tip)
+        u = self._units
+        loosen, tighten = u["loosen_bolt"], u["tighten_bolt"]
+        off = loosen + u["remove_module"]
+        on = u["mount_module"] + tighten
+        memo: dict = {}
+
+        def best(i: int, j: int) -> tuple:
+            if (i, j) in memo:
+                return memo[i, j]
+            if old[i:] == new[j:]:
+                memo[i, j] = (0, 0)
+                return memo[i, j]
+            found = []
+            if i < len(old) and j < len(new):
+                if old[i] == new[j]:
+                    found.append(best(i + 1, j + 1))
+                turn = self._turn_operation(old[i], new[j])
+                if turn is not None:
+                    above = best(i + 1, j + 1)
+                    found.append((loosen + u[turn] + tighten + above[0], 3 + above[1]))
+            for s in range(1, min(len(old) - i, len(new) - j) + 1):
+                if old[len(old) - s :] != new[len(new) - s :]:
+                    break
+                gone, come = len(old) - s - i, len(new) - s - j
+                if gone or come:
+                    found.append(((1 + gone) * off + (1 + come) * on, 4 + 2 * (gone + come)))
+            memo[i, j] = min(found)
+            return memo[i, j]
+
+        return best(0, 0)

@@ -104,3 +104,26 @@ def test_cost_from_the_kits_prices_is_checked(small_plan, tmp_path):
     assert any("costs" in p for p in check_plan(data))
     data["stock"]["modules"][0]["total"] += 1
     assert any("stock of" in p for p in check_plan(data))
+
+
+@pytest.mark.slow
+def test_the_front_of_utility_against_setup_time(two_plan):
+    front = two_plan.setup_front
+    assert front and any(p.plan for p in front)
+    mine = next(p for p in front if p.plan)
+    assert mine.setup_seconds == pytest.approx(two_plan.setup.seconds)
+    assert mine.utility == pytest.approx(two_plan.objective.utility)
+    seconds = [p.setup_seconds for p in front]
+    scores = [(p.gripped, p.utility) for p in front]
+    assert seconds == sorted(seconds) and scores == sorted(scores)
+    assert len(set(seconds)) == len(seconds)
+    # Less setup never grips more: the plan's point is the best within its setup time.
+    data = two_plan.to_dict()
+    assert check_plan(data) == []
+    wrong = copy.deepcopy(data)
+    wrong["setup_front"][-1]["setup_seconds"] += 3.0
+    assert any("setup front point" in p for p in check_plan(wrong))
+    unordered = copy.deepcopy(data)
+    unordered["setup_front"].reverse()
+    if len(front) > 1:
+        assert any("not ordered" in p for p in check_plan(unordered))

@@ -249,3 +249,12 @@ def test_prices_and_currency_are_read(tmp_path):
     text = text.replace("count = 2\n", "count = 2\nprice = 12.5\n", 1)
     kit = load_kit(_kit_file(tmp_path, text))
     assert kit.currency == "EUR" and kit.prices == {"B_1": 12.5}
+
+
+def test_the_quick_time_is_the_changeovers_time(paper_kit, times):
+    sequences = enumerate_sequences(paper_kit, max_length=6)
+    rng = np.random.default_rng(11)
+    for i, j in rng.choice(len(sequences), size=(300, 2)):
+        a = sequences.configuration(int(i)).sequence
+        b = sequences.configuration(int(j)).sequence
+        assert times.units(a, b) == times.changeover(a, b).units
