@@ -576,7 +576,10 @@ def _check_setup_front(data: dict, context: CheckContext) -> list:
     if times is None:
         return [why]
     problems = []
-    front = data["setup_front"]
+    entry = data["setup_front"]
+    front = entry.get("points", []) if isinstance(entry, dict) else []
+    if not isinstance(entry, dict) or not isinstance(entry.get("complete"), bool):
+        problems.append("the setup front must hold its points and whether it is complete")
     for k, point in enumerate(front):
         stacks = [tuple(right[1:-1]) for right in point.get("configurations", [])]
 

@@ -477,17 +477,20 @@ def _schedule_json(schedule) -> dict:
 
 def _setup_front_json(front) -> dict:
     return {
-        "setup_front": [
-            {
-                "setup_seconds": round(p.setup_seconds, DIGITS),
-                "gripped": p.gripped,
-                "utility": round(p.utility, DIGITS),
-                "configurations": [list(c) for c in p.configurations],
-                "status": str(p.status),
-                "plan": p.plan,
-            }
-            for p in front
-        ]
+        "setup_front": {
+            "complete": front.complete,
+            "points": [
+                {
+                    "setup_seconds": round(p.setup_seconds, DIGITS),
+                    "gripped": p.gripped,
+                    "utility": round(p.utility, DIGITS),
+                    "configurations": [list(c) for c in p.configurations],
+                    "status": str(p.status),
+                    "plan": p.plan,
+                }
+                for p in front.points
+            ],
+        }
     }
 
 

@@ -49,6 +49,7 @@ __all__ = [
     "ScheduleChangeover",
     "Schedule",
     "SetupFrontPoint",
+    "SetupFront",
 ]
 
 
@@ -488,7 +489,7 @@ class Plan:
         Data to draw each gripped part in its configuration (see :meth:`scene`).
     setup : PlanSetup or None
         Setup times over the setup order, where the kit has a setup table.
-    setup_front : tuple of SetupFrontPoint or None
+    setup_front : SetupFront or None
         Best utility against setup time.
     stock : Stock or None
         The modules to hold for the plan's configurations, and their cost.
@@ -511,7 +512,7 @@ class Plan:
     scenes: Mapping[str, Any] = field(default_factory=dict)
     # Shop floor: optional results (see the records at the end of this module).
     setup: PlanSetup | None = None
-    setup_front: tuple | None = None
+    setup_front: SetupFront | None = None
     stock: Stock | None = None
     schedule: Schedule | None = None
 
@@ -825,3 +826,20 @@ class SetupFrontPoint:
     configurations: tuple
     status: PlanStatus
     plan: bool = False
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class SetupFront:
+    """The front of utility against setup time.
+
+    Attributes
+    ----------
+    points : tuple of SetupFrontPoint
+        By rising setup time.
+    complete : bool
+        Every point proven and none left out (down to a plan without changeovers, or no
+        plan quicker); False when a time limit cut it short.
+    """
+
+    points: tuple
+    complete: bool

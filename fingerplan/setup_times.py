@@ -14,7 +14,7 @@ from fingerplan.model import Kit
 from fingerplan.model.catalog import load_setup
 from fingerplan.model.setup import SetupTable, SetupTimes
 from fingerplan.model.status import PlanStatus
-from fingerplan.results import ConfigurationSetup, Plan, PlanSetup, SetupFrontPoint
+from fingerplan.results import ConfigurationSetup, Plan, PlanSetup, SetupFront, SetupFrontPoint
 from fingerplan.solvers.cover import CoverData, module_changes
 from fingerplan.solvers.ordering import EXACT_UP_TO
 from fingerplan.solvers.setup_front import FrontSettings, setup_front
@@ -33,7 +33,7 @@ __all__ = [
 
 FRONT_SHARE = 0.25
 """Share of the time limit the front of utility against setup time may take."""
-FRONT_MIN = 4.0
+FRONT_MIN = 5.0
 """Least seconds of that front."""
 FRONT_EXTRA = 2
 """The front's plans may use this many configurations more than the plan (as the Pareto
@@ -96,13 +96,13 @@ def with_setup(plan: Plan, times: SetupTimes) -> Plan:
 
 def setup_front_of(
     plan: Plan, data: CoverData, oracle, times: SetupTimes, anchor=None, stop=None
-) -> tuple:
+) -> SetupFront:
     """Solve the front of utility against setup time for a plan's cover instance.
 
     Returns
     -------
-    tuple of SetupFrontPoint
-        By rising setup time; the point whose configurations are the plan's is marked.
+    SetupFront
+        Points by rising setup time (the plan's own marked), and whether it is whole.
     """
     names = plan.kit.names
     sequences = [tuple(names[i] for i in s) for s in data.sequences]
@@ -116,7 +116,7 @@ def setup_front_of(
         workers=settings.workers,
         seed=settings.seed,
     )
-    points = setup_front(
+    front = setup_front(
         data,
         oracle,
         lambda a, b: times.units(sequences[a], sequences[b]),
@@ -127,7 +127,7 @@ def setup_front_of(
     own = {c.configuration.sequence for c in plan.configurations}
     base, tip = plan.kit.base.name, plan.kit.tip.name
     out = []
-    for point in points:
+    for point in front.points:
         order = [sequences[s] for s in point.sequences]
         seconds = sum(
             times.changeover(a, b).seconds for a, b in zip(order, order[1:], strict=False)
@@ -142,4 +142,4 @@ def setup_front_of(
                 plan=set(order) == own,
             )
         )
-    return tuple(out)
+    return SetupFront(tuple(out), front.complete)

@@ -44,7 +44,10 @@ from .cover import (
 from .ordering import best_order
 from .status import CP_SAT_STATUS
 
-__all__ = ["FrontSettings", "FrontPoint", "setup_front"]
+__all__ = ["FrontSettings", "FrontPoint", "FrontResult", "setup_front", "TIE_RANGE"]
+
+TIE_RANGE = 1000
+"""Seeded tie-break values per sequence are drawn from 0 .. TIE_RANGE - 1."""
 
 
 @dataclass(frozen=True, eq=False, slots=True)
@@ -97,6 +100,18 @@ class FrontPoint:
     status: str
 
 
+@dataclass(frozen=True, eq=False, slots=True)
+class FrontResult:
+    """The front: its points by rising setup time, and whether it is whole.
+
+    ``complete`` is True when every point was proven and the last one needs no setup (or
+    no plan sets up quicker), False when a time limit or ``max_points`` cut it short.
+    """
+
+    points: tuple
+    complete: bool
+
+
 class _Verdicts:
     """The oracle's verdicts per candidate: 1 passes, -1 fails, 0 not asked."""
 
@@ -126,7 +141,7 @@ def setup_front(
     *,
     anchor=None,
     stop=None,
-) -> list:
+) -> FrontResult:
     """Solve the front of utility against setup time.
 
     Parameters
@@ -144,8 +159,9 @@ def setup_front(
 
     Returns
     -------
-    list of FrontPoint
-        By rising setup time (and rising score); empty when no part can be gripped.
+    FrontResult
+        The points by rising setup time (and rising score), none when no part can be
+        gripped, and whether the front is whole and proven.
     """
     settings = settings or FrontSettings()
     start = time.perf_counter()
@@ -166,12 +182,14 @@ def setup_front(
     def left() -> float:
         return settings.time_limit - (time.perf_counter() - start)
 
+    complete = False
     while len(points) < settings.max_points and left() > 0:
         if stop is not None and stop.requested:
             break
         hint = _within(data, verdicts, cost, costs, points, anchor, bound, settings.max_configs)
         point = _solve_point(data, verdicts, cost, costs, settings, bound, weight, left, stop, hint)
-        if point is None:
+        if point is None or point == "none":
+            complete = point == "none"  # no plan sets up quicker: the front is whole
             break
         if points and (point.gripped, point.utility) >= (points[-1].gripped, points[-1].utility):
             # Not a better score for more time (only possible when cut short): not a point.
@@ -179,81 +197,121 @@ def setup_front(
         else:
             points.append(point)
         if point.setup == 0:
+            complete = True
             break
         bound = point.setup - 1
     points.sort(key=lambda p: p.setup)
-    return points
+    complete = complete and all(p.status == "OPTIMAL" for p in points)
+    return FrontResult(tuple(points), complete)
+
+
+def _model(data, verdicts, cost, costs, settings, bound):
+    """Build one point's model: the cover, the setup path, at most ``bound`` of setup.
+
+    Returns None when no sequence is left, else the cover model, the setup and score
+    expressions and the path's variables ``(first, last, empty, arcs)``.
+    """
+    cm = build_cover_model(data, np.flatnonzero(verdicts.known < 0))
+    model = cm.model
+    nodes = sorted(cm.build)
+    if not nodes:
+        return None
+    index = {s: k + 1 for k, s in enumerate(nodes)}
+    arcs = []
+    first = {s: model.new_bool_var(f"first_{s}") for s in nodes}
+    last = {s: model.new_bool_var(f"last_{s}") for s in nodes}
+    empty = model.new_bool_var("empty")
+    # A path through the built sequences: from the depot (node 0) to the first, along the
+    # changeovers, from the last back; a sequence not built is skipped (its self-loop).
+    arcs.append((0, 0, empty))
+    model.add(sum(cm.build.values()) == 0).only_enforce_if(empty)
+    for s in nodes:
+        arcs.append((0, index[s], first[s]))
+        arcs.append((index[s], 0, last[s]))
+        arcs.append((index[s], index[s], ~cm.build[s]))
+    terms = []
+    arcs_by: dict = {}
+    for a in nodes:
+        for b in nodes:
+            if a == b:
+                continue
+            arc = model.new_bool_var(f"arc_{a}_{b}")
+            arcs.append((index[a], index[b], arc))
+            arcs_by[a, b] = arc
+            if (a, b) not in costs:
+                costs[a, b] = int(cost(a, b))
+            terms.append(costs[a, b] * arc)
+    model.add_circuit(arcs)
+    setup = sum(terms)
+    # At most this many configurations, within the setup time.
+    model.add(cm.configurations <= settings.max_configs)
+    if bound is not None:
+        model.add(setup <= bound)
+    return cm, setup, nodes, (first, last, empty, arcs_by)
+
+
+def _solver(settings, budget: float) -> cp_model.CpSolver:
+    solver = cp_model.CpSolver()
+    solver.parameters.max_time_in_seconds = max(0.05, budget)
+    solver.parameters.num_workers = settings.workers
+    solver.parameters.random_seed = settings.seed
+    solver.parameters.catch_sigint_signal = False
+    # As in the cover (solvers/cover.py): symmetry detection and probing cost seconds per
+    # solve on these models.
+    solver.parameters.symmetry_level = 0
+    solver.parameters.cp_model_probing_level = 0
+    return solver
+
+
+def _read(data, cm, solver) -> np.ndarray:
+    assignment = np.full(data.n_parts, -1, dtype=np.int64)
+    for c, var in cm.pick.items():
+        if solver.boolean_value(var):
+            assignment[data.candidates[c, 0]] = c
+    return assignment
 
 
 def _solve_point(data, verdicts, cost, costs, settings, bound, weight, left, stop, hint=None):
-    """Solve one point (best score with setup <= bound), verified; None if there is none.
+    """Solve one point (best score with setup <= bound), verified.
 
-    ``hint`` is an assignment within the bound to start from (its sequences in setup order).
+    Returns the point, ``"none"`` when no plan is within the bound, or None when none was
+    found in time.
+
+    ``hint`` is an assignment within the bound to start from.
     """
     while True:
-        budget = max(0.5, left() / 2)
         if left() <= 0:
             return None
-        cm = build_cover_model(data, np.flatnonzero(verdicts.known < 0))
-        model = cm.model
-        nodes = sorted(cm.build)
-        if not nodes:
-            return None
-        index = {s: k + 1 for k, s in enumerate(nodes)}
-        arcs = []
-        first = {s: model.new_bool_var(f"first_{s}") for s in nodes}
-        last = {s: model.new_bool_var(f"last_{s}") for s in nodes}
-        empty = model.new_bool_var("empty")
-        # A path through the built sequences: from the depot (node 0) to the first, along
-        # the changeovers, from the last back; a sequence not built is skipped.
-        arcs.append((0, 0, empty))
-        model.add(sum(cm.build.values()) == 0).only_enforce_if(empty)
-        for s in nodes:
-            arcs.append((0, index[s], first[s]))
-            arcs.append((index[s], 0, last[s]))
-            arcs.append((index[s], index[s], ~cm.build[s]))
-        setup_terms = []
-        arcs_by: dict = {}
-        for a in nodes:
-            for b in nodes:
-                if a == b:
-                    continue
-                arc = model.new_bool_var(f"arc_{a}_{b}")
-                arcs.append((index[a], index[b], arc))
-                arcs_by[a, b] = arc
-                if (a, b) not in costs:
-                    costs[a, b] = int(cost(a, b))
-                setup_terms.append(costs[a, b] * arc)
-        model.add_circuit(arcs)
-        setup = sum(setup_terms)
-        model.add(cm.configurations <= settings.max_configs)
-        if bound is not None:
-            model.add(setup <= bound)
+        built = _model(data, verdicts, cost, costs, settings, bound)
+        if built is None:
+            return "none"
+        cm, setup, nodes, path = built
         span = sum(sorted(costs.values(), reverse=True)[: settings.max_configs]) + 1
         score = cm.gripped * weight + cm.utility
-        model.maximize(score * span - setup)
+        # Among plans of equal score and setup time, a seeded tie-break over the sequences
+        # built, so that the point names the same configurations whatever the number of
+        # workers (left out where the objective would outgrow CP-SAT's integers).
+        tie = np.random.default_rng(settings.seed).integers(0, TIE_RANGE, len(data.sequences))
+        scale = TIE_RANGE * settings.max_configs + 1
+        if (weight * (data.n_parts + 1) + 1) * span * scale < 2**62:
+            ties = sum(int(tie[s]) * var for s, var in cm.build.items())
+            cm.model.maximize((score * span - setup) * scale - ties)
+        else:
+            cm.model.maximize(score * span - setup)
         if hint is not None:
-            _hint(cm, data, hint, first, last, empty, arcs_by, nodes, costs, cost)
-        solver = cp_model.CpSolver()
-        solver.parameters.max_time_in_seconds = budget
-        solver.parameters.num_workers = settings.workers
-        solver.parameters.random_seed = settings.seed
-        solver.parameters.catch_sigint_signal = False
-        # As in the cover (solvers/cover.py): symmetry detection and probing cost seconds
-        # per solve on these models.
-        solver.parameters.symmetry_level = 0
-        solver.parameters.cp_model_probing_level = 0
-        code = solve_stoppably(solver, model, stop)
+            _hint(cm, data, hint, *path, nodes, costs, cost)
+        solver = _solver(settings, left() / 2)
+        code = solve_stoppably(solver, cm.model, stop)
+        if code == cp_model.INFEASIBLE:
+            return "none"
         if code not in (cp_model.OPTIMAL, cp_model.FEASIBLE):
             return None
-        assignment = np.full(data.n_parts, -1, dtype=np.int64)
-        for c, var in cm.pick.items():
-            if solver.boolean_value(var):
-                assignment[data.candidates[c, 0]] = c
+        assignment = _read(data, cm, solver)
         picked = assignment[assignment >= 0]
         verdicts.check(picked)
         if (verdicts.known[picked] < 0).any():
             continue  # a failing candidate is now left out: solve the point again
+        status = CP_SAT_STATUS.get(code, "FEASIBLE")
         chosen = sorted(set(data.candidates[picked, 2].tolist()))
         order, total, _ = best_order(chosen, lambda a, b: costs.get((a, b)) or int(cost(a, b)))
         return FrontPoint(
@@ -262,7 +320,7 @@ def _solve_point(data, verdicts, cost, costs, settings, bound, weight, left, sto
             utility=_utility(data, assignment) / UTILITY_SCALE,
             sequences=tuple(order),
             assignment=assignment,
-            status=CP_SAT_STATUS.get(code, "FEASIBLE"),
+            status=status,
         )
 
 

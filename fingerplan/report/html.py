@@ -442,7 +442,8 @@ def _section(plan: dict, renders: dict, number: int, scenes: dict | None = None)
         out.append("<p class='ok'>Every part is gripped.</p>")
 
     out.append(f"<h2 id='pareto-{number}'>Pareto front</h2>")
-    png = pareto_png(plan.get("pareto", []), len(configs), plan.get("setup_front"))
+    front = (plan.get("setup_front") or {}).get("points", [])
+    png = pareto_png(plan.get("pareto", []), len(configs), front)
     if png:
         out.append(_img(png, "Pareto front"))
     rows = [
@@ -459,7 +460,6 @@ def _section(plan: dict, renders: dict, number: int, scenes: dict | None = None)
             ["configurations (at most)", "gripped", "utility", "status"], rows, numeric=(0, 1, 2)
         )
     )
-    front = plan.get("setup_front") or []
     if front:
         rows = [
             [
@@ -471,9 +471,12 @@ def _section(plan: dict, renders: dict, number: int, scenes: dict | None = None)
             ]
             for p in front
         ]
+        whole = "" if plan["setup_front"].get("complete") else (
+            " <span class='bad'>Cut short by the time limit: points may be missing.</span>"
+        )
         out.append(
             "<p>Utility against setup time: each point the best plan whose changeovers, in "
-            "their best order, take at most that long.</p>"
+            f"their best order, take at most that long.{whole}</p>"
         )
         out.append(
             _table(

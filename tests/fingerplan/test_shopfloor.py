@@ -108,7 +108,7 @@ def test_cost_from_the_kits_prices_is_checked(small_plan, tmp_path):
 
 @pytest.mark.slow
 def test_the_front_of_utility_against_setup_time(two_plan):
-    front = two_plan.setup_front
+    front = two_plan.setup_front.points
     assert front and any(p.plan for p in front)
     mine = next(p for p in front if p.plan)
     assert mine.setup_seconds == pytest.approx(two_plan.setup.seconds)
@@ -121,9 +121,9 @@ def test_the_front_of_utility_against_setup_time(two_plan):
     data = two_plan.to_dict()
     assert check_plan(data) == []
     wrong = copy.deepcopy(data)
-    wrong["setup_front"][-1]["setup_seconds"] += 3.0
+    wrong["setup_front"]["points"][-1]["setup_seconds"] += 3.0
     assert any("setup front point" in p for p in check_plan(wrong))
     unordered = copy.deepcopy(data)
-    unordered["setup_front"].reverse()
+    unordered["setup_front"]["points"].reverse()
     if len(front) > 1:
         assert any("not ordered" in p for p in check_plan(unordered))

@@ -66,7 +66,9 @@ def test_front_matches_every_plan(seed):
     data, fails, cost = _instance(rng)
     most = 3
     settings = FrontSettings(time_limit=30, max_configs=most, max_points=20, workers=2, seed=seed)
-    points = setup_front(data, lambda idx: ~fails[idx], cost, settings)
+    result = setup_front(data, lambda idx: ~fails[idx], cost, settings)
+    points = result.points
+    assert result.complete
     expected = _front(_every_plan(data, fails, cost, most))
     got = [(p.setup, p.gripped, round(p.utility * 10_000)) for p in points]
     assert all(p.status == "OPTIMAL" for p in points)
@@ -83,4 +85,14 @@ def test_front_matches_every_plan(seed):
 
 def test_a_family_nothing_grips_has_an_empty_front():
     data = CoverData(2, ((0,),), np.zeros((0, 3), np.int64), np.zeros(0, np.int64), 1, [1, 1, 1])
-    assert setup_front(data, lambda idx: np.ones(len(idx), bool), lambda a, b: 1) == []
+    result = setup_front(data, lambda idx: np.ones(len(idx), bool), lambda a, b: 1)
+    assert result.points == () and result.complete
+
+
+def test_a_front_cut_short_says_so():
+    rng = np.random.default_rng(3)
+    data, fails, cost = _instance(rng)
+    settings = FrontSettings(time_limit=30, max_configs=3, max_points=1)
+    result = setup_front(data, lambda idx: ~fails[idx], cost, settings)
+    assert len(result.points) == 1
+    assert not result.complete or result.points[0].setup == 0
