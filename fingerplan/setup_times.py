@@ -99,6 +99,10 @@ def setup_front_of(
 ) -> SetupFront:
     """Solve the front of utility against setup time for a plan's cover instance.
 
+    The front is solved in tenths of a TMU (MTM-1's values have one decimal), which keeps
+    its objective, with the tie-break, within CP-SAT's integers; each point's seconds are
+    then those of its changeovers.
+
     Returns
     -------
     SetupFront
@@ -119,7 +123,7 @@ def setup_front_of(
     front = setup_front(
         data,
         oracle,
-        lambda a, b: times.units(sequences[a], sequences[b]),
+        lambda a, b: (times.units(sequences[a], sequences[b]) + 5) // 10,
         options,
         anchor=anchor,
         stop=stop,

@@ -46,8 +46,22 @@ from .status import CP_SAT_STATUS
 
 __all__ = ["FrontSettings", "FrontPoint", "FrontResult", "setup_front", "TIE_RANGE"]
 
-TIE_RANGE = 1000
+TIE_RANGE = 100
 """Seeded tie-break values per sequence are drawn from 0 .. TIE_RANGE - 1."""
+
+OBJECTIVE_LIMIT = 2**60
+"""Largest sum of |coefficient| x |bound| an objective may reach (CP-SAT refuses a model
+whose objective could overflow 64-bit integers)."""
+
+
+def _objective_reach(model: cp_model.CpModel) -> int:
+    """Return the objective's offset and, over its terms, |coefficient| times |bound|."""
+    proto = model.proto
+    reach = abs(int(proto.objective.offset))
+    for var, coef in zip(proto.objective.vars, proto.objective.coeffs, strict=True):
+        domain = proto.variables[var if var >= 0 else -var - 1].domain
+        reach += abs(int(coef)) * max(abs(int(domain[0])), abs(int(domain[-1])))
+    return reach
 
 
 @dataclass(frozen=True, eq=False, slots=True)
@@ -175,34 +189,65 @@ def setup_front(
             break
         verdicts.check(todo)
     weight = int(data.utility.max(initial=0) + data.flex_values.max(initial=0)) * data.n_parts + 1
-    points: list = []
-    bound: int | None = None
     costs: dict = {}
 
     def left() -> float:
         return settings.time_limit - (time.perf_counter() - start)
 
-    complete = False
-    while len(points) < settings.max_points and left() > 0:
-        if stop is not None and stop.requested:
-            break
-        hint = _within(data, verdicts, cost, costs, points, anchor, bound, settings.max_configs)
-        point = _solve_point(data, verdicts, cost, costs, settings, bound, weight, left, stop, hint)
-        if point is None or point == "none":
-            complete = point == "none"  # no plan sets up quicker: the front is whole
-            break
-        if points and (point.gripped, point.utility) >= (points[-1].gripped, points[-1].utility):
-            # Not a better score for more time (only possible when cut short): not a point.
-            points[-1] = point
-        else:
-            points.append(point)
-        if point.setup == 0:
-            complete = True
-            break
-        bound = point.setup - 1
-    points.sort(key=lambda p: p.setup)
+    def sweep(bound, floor, budget_points) -> tuple[list, bool]:
+        """Points from ``bound`` down; whole when it reaches no setup, nothing, or ``floor``."""
+        found: list = []
+        while len(found) < budget_points and left() > 0:
+            if stop is not None and stop.requested:
+                return found, False
+            hint = _within(data, verdicts, cost, costs, found, anchor, bound, settings.max_configs)
+            point = _solve_point(
+                data, verdicts, cost, costs, settings, bound, weight, left, stop, hint
+            )
+            if point is None:
+                return found, False
+            if point == "none" or (floor is not None and point.setup <= floor):
+                return found, True  # no plan sets up quicker, or the rest is known
+            last = found[-1] if found else None
+            if last is not None and (point.gripped, point.utility) >= (last.gripped, last.utility):
+                found[-1] = point  # a better score for less time: the last was cut short
+            else:
+                found.append(point)
+            if point.setup == 0:
+                return found, True
+            bound = point.setup - 1
+        return found, False
+
+    if anchor is None:
+        points, complete = sweep(None, None, settings.max_points)
+    else:
+        # From the plan's own setup time down to none first, then from the top (at most
+        # max_configs configurations, any setup time) down to where that began.
+        seqs = sorted(set(data.candidates[anchor[anchor >= 0], 2].tolist()))
+        _, own, _ = best_order(seqs, lambda a, b: _cost(costs, cost, a, b))
+        lower, whole_lower = sweep(own, None, settings.max_points)
+        ceiling = max((p.setup for p in lower), default=-1)
+        upper, whole_upper = sweep(None, ceiling, settings.max_points - len(lower))
+        points, complete = lower + upper, whole_lower and whole_upper
+    points = _undominated(points)
     complete = complete and all(p.status == "OPTIMAL" for p in points)
     return FrontResult(tuple(points), complete)
+
+
+def _cost(costs: dict, cost, a, b) -> int:
+    if (a, b) not in costs:
+        costs[a, b] = int(cost(a, b))
+    return costs[a, b]
+
+
+def _undominated(points) -> list:
+    """Points by rising setup time, each scoring more than every quicker one."""
+    out: list = []
+    for point in sorted(points, key=lambda p: (p.setup, -p.gripped, -p.utility)):
+        if out and (point.gripped, point.utility) <= (out[-1].gripped, out[-1].utility):
+            continue
+        out.append(point)
+    return out
 
 
 def _model(data, verdicts, cost, costs, settings, bound):
@@ -293,10 +338,9 @@ def _solve_point(data, verdicts, cost, costs, settings, bound, weight, left, sto
         # workers (left out where the objective would outgrow CP-SAT's integers).
         tie = np.random.default_rng(settings.seed).integers(0, TIE_RANGE, len(data.sequences))
         scale = TIE_RANGE * settings.max_configs + 1
-        if (weight * (data.n_parts + 1) + 1) * span * scale < 2**62:
-            ties = sum(int(tie[s]) * var for s, var in cm.build.items())
-            cm.model.maximize((score * span - setup) * scale - ties)
-        else:
+        ties = sum(int(tie[s]) * var for s, var in cm.build.items())
+        cm.model.maximize((score * span - setup) * scale - ties)
+        if _objective_reach(cm.model) >= OBJECTIVE_LIMIT:
             cm.model.maximize(score * span - setup)
         if hint is not None:
             _hint(cm, data, hint, *path, nodes, costs, cost)
@@ -361,6 +405,8 @@ def _within(data, verdicts, cost, costs, points, anchor, bound, most):
             if score > best_score:
                 best, best_score = assignment, score
         return best
+    if anchor is not None:
+        options.append(tuple(sorted(set(data.candidates[anchor[anchor >= 0], 2].tolist()))))
     if points:
         chosen = list(points[-1].sequences)
         for k in range(len(chosen)):

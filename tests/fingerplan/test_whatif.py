@@ -62,3 +62,53 @@ def test_default_candidates_rank_one_more_of_each_module(small_family, quick):
     assert len(result.variants) == len(kit.modules) - 1
     keys = [v.key() for v in result.ranking]
     assert keys == sorted(keys, reverse=True)
+
+
+def _priced(tmp_path):
+    from fingerplan.model.catalog import catalog_dir
+
+    text = (catalog_dir() / "wbk-paper.toml").read_text()
+    text = text.replace('name = "wbk-paper"', 'name = "priced"\ncurrency = "EUR"', 1)
+    prices = {"B_1": 30.0, "B_2": 34.0, "B_3": 41.0, "C_1": 55.0, "C_2": 55.0}
+    for module, price in prices.items():
+        head = f"[modules.{module}]\n"
+        text = text.replace(head, f"{head}price = {price}\n")
+    text = text.replace('[base]\nname = "A"\n', '[base]\nname = "A"\nprice = 80.0\n')
+    path = tmp_path / "priced.toml"
+    path.write_text(text)
+    return path
+
+
+def test_variants_keep_the_kits_prices_and_setup_table(tmp_path):
+    kit = load_kit(_priced(tmp_path))
+    variant = apply_changes(kit, ["add:B_4=B_3,length=80", "remove:C_3"])
+    assert variant.prices["B_4"] == kit.prices["B_3"] == 41.0
+    assert variant.currency == "EUR" and variant.setup is kit.setup
+
+
+def _cost_by_hand(kit, labels):
+    """Most pieces any configuration uses (both fingers), times the price, summed."""
+    mirror = {m.name: m.mirror for m in kit.modules}
+    most = {}
+    for label in labels:
+        right = label.split("-")
+        left = [mirror.get(m, m) for m in right]
+        for m in set(right + left):
+            most[m] = max(most.get(m, 0), right.count(m) + left.count(m))
+    return sum(n * kit.prices[m] for m, n in most.items() if m in kit.prices)
+
+
+@pytest.mark.slow
+def test_a_variant_reports_its_cost_difference(two_family, tmp_path):
+    from fingerplan.model import Settings
+
+    kit = load_kit(_priced(tmp_path))
+    result = what_if(two_family, "schunk-egl-90", kit, ["remove:B_1"], Settings(time_limit=10))
+    data = result.to_dict()
+    base, (variant,) = data["base"], data["variants"]
+    assert base["currency"] == variant["currency"] == "EUR"
+    assert base["cost"] == pytest.approx(_cost_by_hand(kit, base["plan"]))
+    changed = apply_changes(kit, ["remove:B_1"])
+    assert variant["cost"] == pytest.approx(_cost_by_hand(changed, variant["plan"]))
+    assert variant["delta"]["cost"] == pytest.approx(variant["cost"] - base["cost"])
+    assert "B_1" not in "-".join(variant["plan"])
