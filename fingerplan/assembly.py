@@ -372,7 +372,7 @@ def assembly_html(plans, pictures=True, title: str | None = None) -> str:
                 out.append("<section class='finger'>")
                 out.append(
                     f"<h2>{html.escape(plan.gripper.name)} changeover {config.setup.previous} "
-                    f"&rarr; {config.id} ({change['seconds']:.0f} s)</h2>"
+                    f"&rarr; {config.id} ({change['time']:.0f} s)</h2>"
                 )
                 for finger in ("right", "left"):
                     items = [s for s in change["steps"] if s["finger"] == finger]

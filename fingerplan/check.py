@@ -365,10 +365,10 @@ def _middle(config: dict) -> tuple:
 
 def _same_time(change, entry: dict, what: str) -> list:
     problems = []
-    if abs(float(entry.get("seconds", -1.0)) - change.seconds) > SECONDS_TOL:
+    if abs(float(entry.get("time", -1.0)) - change.seconds) > SECONDS_TOL:
         problems.append(
             f"{what} takes {change.seconds:.6f} s by the setup table, the plan says "
-            f"{entry.get('seconds')}"
+            f"{entry.get('time')}"
         )
     if dict(entry.get("operations", {})) != dict(change.operations):
         problems.append(f"{what}: its operations are not those the setup table gives")
@@ -426,9 +426,9 @@ def _check_plan_setup(data: dict, context: CheckContext) -> list:
     total = sum(
         times.changeover(a, b).seconds for a, b in zip(sequences, sequences[1:], strict=False)
     )
-    if abs(total - float(setup.get("seconds", -1.0))) > SECONDS_TOL * max(1, len(configs)):
+    if abs(total - float(setup.get("time", -1.0))) > SECONDS_TOL * max(1, len(configs)):
         problems.append(
-            f"setup takes {total:.6f} s by the setup table, the plan says {setup.get('seconds')}"
+            f"setup takes {total:.6f} s by the setup table, the plan says {setup.get('time')}"
         )
     if setup.get("changeovers") != max(0, len(configs) - 1):
         problems.append("the number of changeovers does not match the configurations")
@@ -511,9 +511,9 @@ def _check_schedule(data: dict, context: CheckContext) -> list:
             continue
         if gripped:
             cycle = cycle_seconds(context.gripper, part["jaw_x"], part["pre_grasp_jaw_x"])
-            if abs(cycle - float(row.get("cycle_seconds") or -1.0)) > SECONDS_TOL:
+            if abs(cycle - float(row.get("cycle_time") or -1.0)) > SECONDS_TOL:
                 problems.append(
-                    f"{where}: the cycle time is {cycle:.6f} s, not {row['cycle_seconds']}"
+                    f"{where}: the cycle time is {cycle:.6f} s, not {row['cycle_time']}"
                 )
     if problems:
         return problems
@@ -537,18 +537,18 @@ def _check_schedule(data: dict, context: CheckContext) -> list:
         for c, (_, _, _, change) in zip(listed, expected, strict=True):
             problems += _same_time(change, c, f"the schedule's changeover {c['from']}->{c['to']}")
     setup = sum(c.seconds for *_, c in expected)
-    if abs(setup - float(schedule.get("setup_seconds", -1.0))) > SECONDS_TOL * (1 + len(listed)):
+    if abs(setup - float(schedule.get("setup_time", -1.0))) > SECONDS_TOL * (1 + len(listed)):
         problems.append(
-            f"the schedule's setup takes {setup:.6f} s, not {schedule.get('setup_seconds')}"
+            f"the schedule's setup takes {setup:.6f} s, not {schedule.get('setup_time')}"
         )
-    gripping = sum(r["lot"] * r["cycle_seconds"] for r in rows if r.get("cycle_seconds"))
+    gripping = sum(r["lot"] * r["cycle_time"] for r in rows if r.get("cycle_time"))
     # Each cycle time is rounded to 1e-6 s in plan.json: so may each lot's share be.
     pieces = sum(r["lot"] for r in rows if isinstance(r.get("lot"), int))
-    if abs(gripping - float(schedule.get("gripping_seconds", -1.0))) > 1e-6 * (1 + pieces):
+    if abs(gripping - float(schedule.get("gripping_time", -1.0))) > 1e-6 * (1 + pieces):
         problems.append("the schedule's gripping time is not the sum of lot times cycle time")
     first = next((r["configuration"] for r in rows if r["configuration"]), None)
     build = 0.0 if first is None else times.build(configs[first]).seconds
-    if schedule.get("first") != first or abs(build - schedule.get("build_seconds", -1.0)) > (
+    if schedule.get("first") != first or abs(build - schedule.get("build_time", -1.0)) > (
         SECONDS_TOL
     ):
         problems.append("the schedule's first configuration or its build time is misstated")
@@ -594,7 +594,7 @@ def _check_setup_front(data: dict, context: CheckContext) -> list:
             times.changeover(stacks[a], stacks[b]).seconds
             for a, b in zip(order, order[1:], strict=False)
         )
-        if abs(along - float(point.get("setup_seconds", -1))) > SECONDS_TOL * 10:
+        if abs(along - float(point.get("setup_time", -1))) > SECONDS_TOL * 10:
             problems.append(f"setup front point {k}: its setup time is not that of its order")
         if along > least + SECONDS_TOL * 10:
             problems.append(
@@ -602,7 +602,7 @@ def _check_setup_front(data: dict, context: CheckContext) -> list:
             )
     for a, b in zip(front, front[1:], strict=False):
         rising = (a["gripped"], a["utility"]) < (b["gripped"], b["utility"])
-        if not (a["setup_seconds"] < b["setup_seconds"] and rising):
+        if not (a["setup_time"] < b["setup_time"] and rising):
             problems.append("the setup front is not ordered by setup time with rising utility")
             break
     return problems

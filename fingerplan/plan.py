@@ -358,9 +358,13 @@ def plan_dict(plan: Plan, timings: bool = True) -> dict:
 
 
 def changeover_json(change, steps: bool = True) -> dict:
-    """Return a changeover (or a build) as plan.json holds it: time, operations, steps."""
+    """Return a changeover (or a build) as plan.json holds it: time (s), operations, steps.
+
+    Times are ``time`` in the plan's time unit (s), never ``seconds``: a plan.json written
+    without its timings holds no key of that name.
+    """
     out: dict[str, Any] = {
-        "seconds": round(change.seconds, DIGITS),
+        "time": round(change.seconds, DIGITS),
         "tmu": round(change.tmu, 4),
         "operations": dict(change.operations),
     }
@@ -390,7 +394,7 @@ def setup_table_json(table) -> dict:
         "file": table.path,
         "source": table.source,
         "assumed": list(table.assumed),
-        "tmu_seconds": TMU_SECONDS,
+        "s_per_tmu": TMU_SECONDS,
         "blocks": {code: tmu for code, tmu in table.blocks.items()},
         "operations": {op: list(codes) for op, codes in table.operations.items()},
         "turnable": [list(g) for g in table.turnable],
@@ -408,7 +412,7 @@ def _configuration_setup_json(setup) -> dict:
 def _plan_setup_json(setup) -> dict:
     return {
         "setup": {
-            "seconds": round(setup.seconds, DIGITS),
+            "time": round(setup.seconds, DIGITS),
             "tmu": round(setup.tmu, 4),
             "changeovers": setup.changeovers,
             "order": "exact" if setup.exact else "greedy",
@@ -448,7 +452,7 @@ def _schedule_json(schedule) -> dict:
                 "lot": row.lot,
                 "line": row.line,
                 "configuration": row.configuration,
-                "cycle_seconds": cycle,
+                "cycle_time": cycle,
             }
         )
     changes = [
@@ -467,10 +471,10 @@ def _schedule_json(schedule) -> dict:
             "order": "given" if schedule.ordered else ("exact" if schedule.exact else "greedy"),
             "rows": rows,
             "first": schedule.first,
-            "build_seconds": round(schedule.build_seconds, DIGITS),
+            "build_time": round(schedule.build_seconds, DIGITS),
             "changeovers": changes,
-            "setup_seconds": round(schedule.setup_seconds, DIGITS),
-            "gripping_seconds": round(schedule.gripping_seconds, DIGITS),
+            "setup_time": round(schedule.setup_seconds, DIGITS),
+            "gripping_time": round(schedule.gripping_seconds, DIGITS),
         }
     }
 
@@ -481,7 +485,7 @@ def _setup_front_json(front) -> dict:
             "complete": front.complete,
             "points": [
                 {
-                    "setup_seconds": round(p.setup_seconds, DIGITS),
+                    "setup_time": round(p.setup_seconds, DIGITS),
                     "gripped": p.gripped,
                     "utility": round(p.utility, DIGITS),
                     "configurations": [list(c) for c in p.configurations],

@@ -99,7 +99,7 @@ def pareto_png(pareto: list, chosen: int | None = None, setup_front=None) -> byt
             ax.axvline(chosen, color="#888", linestyle=":", linewidth=1)
     if front:
         ax = axes.pop(0)
-        seconds = [p["setup_seconds"] for p in front]
+        seconds = [p["setup_time"] for p in front]
         utility = [p["utility"] for p in front]
         ax.step(seconds, utility, where="post", color="#3c6ec8", linewidth=1)
         proven = [p.get("status") == "OPTIMAL" for p in front]
@@ -142,9 +142,9 @@ def _shop_floor(plan: dict, number: int) -> list:
             rows.append(
                 [
                     html.escape(c["id"]),
-                    _fmt(s.get("build", {}).get("seconds"), 1),
+                    _fmt(s.get("build", {}).get("time"), 1),
                     html.escape(str(change.get("from", "&ndash;") or "&ndash;")),
-                    _fmt(change.get("seconds"), 1),
+                    _fmt(change.get("time"), 1),
                     html.escape(_operations(change.get("operations", {}))),
                 ]
             )
@@ -158,11 +158,11 @@ def _shop_floor(plan: dict, number: int) -> list:
         order = "proven least" if setup.get("order") == "exact" else "greedy"
         out.append(
             f"<p>Total setup time over the setup order ({order}): "
-            f"<b>{setup['seconds']:.1f} s</b> in {setup['changeovers']} changeover(s), both "
+            f"<b>{setup['time']:.1f} s</b> in {setup['changeovers']} changeover(s), both "
             "fingers. The assembly sheets (assembly.html) list each changeover's steps.</p>"
         )
         table = setup.get("table", {})
-        tmu = table.get("tmu_seconds", 0.036)
+        tmu = table.get("s_per_tmu", 0.036)
         rows = []
         for op, codes in table.get("operations", {}).items():
             total = sum(table["blocks"][c] for c in codes)
@@ -220,9 +220,9 @@ def _shop_floor(plan: dict, number: int) -> list:
             f"<p>{html.escape(schedule['file'])}, "
             f"{how.get(schedule['order'], 'reordered (greedy)')}: first "
             f"{html.escape(str(schedule.get('first')))} (built in "
-            f"{schedule['build_seconds']:.1f} s), {len(schedule['changeovers'])} changeover(s) "
-            f"taking <b>{schedule['setup_seconds']:.1f} s</b>, gripping "
-            f"<b>{schedule['gripping_seconds']:.1f} s</b>.</p>"
+            f"{schedule['build_time']:.1f} s), {len(schedule['changeovers'])} changeover(s) "
+            f"taking <b>{schedule['setup_time']:.1f} s</b>, gripping "
+            f"<b>{schedule['gripping_time']:.1f} s</b>.</p>"
         )
         changes = {c["row"]: c for c in schedule["changeovers"]}
         lines: list = []
@@ -234,9 +234,9 @@ def _shop_floor(plan: dict, number: int) -> list:
                     html.escape(r["part"]),
                     r["lot"],
                     html.escape(str(r["configuration"] or "not gripped")),
-                    _fmt(r.get("cycle_seconds"), 3),
+                    _fmt(r.get("cycle_time"), 3),
                     "" if change is None else f"{change['from']} &rarr; {change['to']}: "
-                    f"{change['seconds']:.1f} s",
+                    f"{change['time']:.1f} s",
                 ]
             )
         out.append(
@@ -383,7 +383,7 @@ def _section(plan: dict, renders: dict, number: int, scenes: dict | None = None)
         out.append(_table(["#", "right finger", "left finger"], rows, numeric=(0,)))
         if c.get("changes_from_previous") is not None:
             change = (c.get("setup") or {}).get("changeover")
-            seconds = "" if not change else f", {change['seconds']:.1f} s of setup"
+            seconds = "" if not change else f", {change['time']:.1f} s of setup"
             out.append(
                 f"<p class='muted'>Module changes from the previous configuration: "
                 f"{c['changes_from_previous']}{seconds}</p>"
@@ -463,7 +463,7 @@ def _section(plan: dict, renders: dict, number: int, scenes: dict | None = None)
     if front:
         rows = [
             [
-                _fmt(p["setup_seconds"], 1),
+                _fmt(p["setup_time"], 1),
                 p["gripped"],
                 _fmt(p["utility"]),
                 html.escape(", ".join("-".join(c) for c in p["configurations"])),

@@ -139,7 +139,7 @@ def test_schedule_changeovers_and_times_are_checked(two_plan, two_family, tmp_pa
     moved["schedule"]["rows"].reverse()
     assert check_plan(moved)
     slower = copy.deepcopy(data)
-    slower["schedule"]["changeovers"][0]["seconds"] += 5.0
+    slower["schedule"]["changeovers"][0]["time"] += 5.0
     assert any("changeover" in p for p in check_plan(slower))
     negative = copy.deepcopy(data)
     negative["schedule"]["rows"][0]["lot"] = -3

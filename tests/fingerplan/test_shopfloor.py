@@ -31,7 +31,7 @@ def test_setup_times_follow_the_cheaper_order_and_are_checked(two_plan):
     assert check_plan(data) == []
     # Wrong seconds, a table that is not the kit file's, the other order: each is found.
     wrong = copy.deepcopy(data)
-    wrong["configurations"][1]["setup"]["changeover"]["seconds"] += 1.0
+    wrong["configurations"][1]["setup"]["changeover"]["time"] += 1.0
     assert any("takes" in p for p in check_plan(wrong))
     edited = copy.deepcopy(data)
     edited["setup"]["table"]["blocks"]["R10B"] = 20.0
@@ -121,7 +121,7 @@ def test_the_front_of_utility_against_setup_time(two_plan):
     data = two_plan.to_dict()
     assert check_plan(data) == []
     wrong = copy.deepcopy(data)
-    wrong["setup_front"]["points"][-1]["setup_seconds"] += 3.0
+    wrong["setup_front"]["points"][-1]["setup_time"] += 3.0
     assert any("setup front point" in p for p in check_plan(wrong))
     unordered = copy.deepcopy(data)
     unordered["setup_front"]["points"].reverse()
