@@ -26,6 +26,8 @@ COMMANDS = {
     "plan": "plan the fewest configurations that grip a part family",
     "whatif": "compare changed kits on a part family",
     "check": "re-check a plan.json without the optimiser",
+    "simulate": "simulate a plan's grasps in MuJoCo",
+    "export": "export a configuration as MJCF, URDF or GLB",
     "demo": "plan the paper's workpiece spectrum and write a report",
 }
 
@@ -626,6 +628,38 @@ def cmd_check(args) -> int:
     return EXIT_PARTIAL if problems else EXIT_OK
 
 
+# -- simulate and export ---------------------------------------------------------------------
+
+
+def cmd_simulate(args) -> int:
+    """Simulate a plan's grasps in MuJoCo and write the plan with ``simulation`` per part."""
+    from fingerplan.simulate import simulate_command
+
+    cases = [c.strip() for c in args.cases.split(",") if c.strip()]
+    code, lines = simulate_command(
+        args.plan,
+        parts=args.parts,
+        cases=cases,
+        out=args.out,
+        executor=args.executor,
+        force=args.force,
+        figures=args.figures,
+    )
+    stream = sys.stderr if args.out == "-" else sys.stdout
+    for line in lines:
+        stream.write(line + "\n")
+    return code
+
+
+def cmd_export(args) -> int:
+    """Export a configuration as MJCF, URDF or GLB."""
+    from fingerplan.simulate import export_command
+
+    for line in export_command(args.plan, args.config, args.format, args.out, args.part):
+        print(line)
+    return EXIT_OK
+
+
 # -- demo -----------------------------------------------------------------------------------
 
 
@@ -764,6 +798,26 @@ def _fill(name: str, p) -> None:
         p.add_argument("plan", help="a plan.json file")
         p.add_argument("--json", action="store_true", help="print JSON")
         p.set_defaults(func=cmd_check)
+    elif name == "simulate":
+        p.add_argument("plan", help="a plan.json file")
+        p.add_argument("--parts", nargs="+", metavar="PART", help="only these parts")
+        p.add_argument(
+            "--cases",
+            default="nominal,required,friction,placement",
+            help="nominal, required, friction, placement (comma-separated)",
+        )
+        p.add_argument("--force", type=float, help="nominal gripping force, N (default: the max)")
+        p.add_argument("--executor", default="local", help="where parts are simulated")
+        p.add_argument("--out", metavar="FILE", help="write the plan there (default: in place)")
+        p.add_argument("--figures", metavar="DIR", help="slip plots and frame strips there")
+        p.set_defaults(func=cmd_simulate)
+    elif name == "export":
+        p.add_argument("plan", help="a plan.json file")
+        p.add_argument("--config", required=True, help="configuration id (K1, ...)")
+        p.add_argument("--format", required=True, choices=["mjcf", "urdf", "glb"])
+        p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+        p.add_argument("--part", help="also a part the configuration grips, at its grasp")
+        p.set_defaults(func=cmd_export)
     elif name == "demo":
         p.add_argument("--out", default="fingerplan-demo", metavar="DIR", help="output directory")
         p.add_argument("--kit", default=DEFAULT_KIT, help="kit name or .toml path")
