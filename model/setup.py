@@ -298,60 +298,96 @@ class SetupTimes:
             return None
         return "turn_module_half" if q == 2 else "turn_module"
 
-    def _finger(self, finger: str, a: tuple, b: tuple) -> list:
-        """Return the cheapest operations that rebuild one finger from stack ``a`` to ``b``.
+    def _plan(self, a: tuple, b: tuple) -> tuple:
+        """Solve the rebuild of one finger from stack ``a`` to ``b`` by dynamic programming.
 
-        Working up from the adapter, each module is kept, turned (with what is on it) or,
-        with a run of those above it, replaced, the rest of the stack lifted off as one
-        piece and set back on; by dynamic programming over the two stacks' positions.
+        State ``(i, j)``: ``old[:i]`` stands as ``new[:j]`` (kept or turned), the rest is to
+        do. Choices: keep ``old[i]``; turn it in place with what is on it; or lift the piece
+        ``old[p:]`` off, take ``old[i:p]`` off, mount ``new[j:q]`` and set the piece back,
+        its bottom module in the orientation ``new[q]`` (the same module, or a turn of it),
+        then go on from ``(p + 1, q + 1)``. The lifts are found for every ``(i, j)`` at once
+        from suffix minima (their time is linear in ``p`` and ``q``).
+
+        Returns
+        -------
+        (best, old, new)
+            ``best[i, j] = (units, steps, choice)``, the least (time, then number of steps).
         """
-        base, tip = self.kit.base.name, self.kit.tip.name
+        tip = self.kit.tip.name
         old, new = (*a, tip), (*b, tip)
-        memo: dict = {}
-
-        def best(i: int, j: int) -> tuple:
-            """Cheapest ((units, steps), steps) turning ``old[i:]`` into ``new[j:]``."""
-            if (i, j) in memo:
-                return memo[i, j]
-            if old[i:] == new[j:]:
-                memo[i, j] = ((0, 0), [])
-                return memo[i, j]
-            below = (base, *new[:j])[-1]  # kept or turned into new[j - 1]
-            found: list = []
-            if i < len(old) and j < len(new):
+        n, m = len(old), len(new)
+        u = self._units
+        loosen, tighten = u["loosen_bolt"], u["tighten_bolt"]
+        off, on = loosen + u["remove_module"], u["mount_module"] + tighten
+        best: dict = {}
+        # lifted[i, j]: least (off * p + on * q + best[p + 1, q + 1]) over p >= i, q >= j with
+        # old[p] settable as new[q], as (units, steps, p, q).
+        lifted: dict = {}
+        infinity = (float("inf"), 0, -1, -1)
+        for i in range(n, -1, -1):
+            for j in range(m, -1, -1):
+                if i == n or j == m:
+                    lifted[i, j] = infinity
+                    if i == n and j == m:
+                        best[i, j] = (0, 0, ("done",))
+                    continue
+                here = infinity
+                if old[i] == new[j] or self._turn_operation(old[i], new[j]) is not None:
+                    above = best[i + 1, j + 1]
+                    here = (off * i + on * j + above[0], 2 * i + 2 * j + above[1], i, j)
+                lifted[i, j] = min(here, lifted[i + 1, j], lifted[i, j + 1])
+                if old[i:] == new[j:]:
+                    best[i, j] = (0, 0, ("done",))
+                    continue
+                options = []
                 if old[i] == new[j]:
-                    found.append(best(i + 1, j + 1)[1])
+                    above = best[i + 1, j + 1]
+                    options.append((above[0], above[1], ("keep",)))
                 turn = self._turn_operation(old[i], new[j])
                 if turn is not None:
-                    piece = old[i + 1 :]
-                    found.append(
-                        [
-                            SetupStep(finger, "loosen_bolt", old[i], on=below),
-                            SetupStep(finger, turn, old[i], piece, below, new[j]),
-                            SetupStep(finger, "tighten_bolt", new[j], on=below),
-                            *best(i + 1, j + 1)[1],
-                        ]
-                    )
-            # Replace old[i:i + x] by new[j:j + y] under the lifted rest, which both share.
-            for s in range(1, min(len(old) - i, len(new) - j) + 1):
-                if old[len(old) - s :] != new[len(new) - s :]:
-                    break
-                piece = old[len(old) - s :]
-                gone, come = old[i : len(old) - s], new[j : len(new) - s]
-                if gone or come:
-                    found.append(self._lift(finger, below, piece, gone, come))
-            choice = min(((self._cost(steps), steps) for steps in found), key=lambda item: item[0])
-            memo[i, j] = choice
-            return choice
+                    above = best[i + 1, j + 1]
+                    units = loosen + u[turn] + tighten + above[0]
+                    options.append((units, 3 + above[1], ("turn", turn)))
+                lift = lifted[i, j]
+                if lift[2] >= 0:
+                    units = off + on + lift[0] - off * i - on * j
+                    steps = 4 + lift[1] - 2 * i - 2 * j
+                    options.append((units, steps, ("lift", lift[2], lift[3])))
+                best[i, j] = min(options, key=lambda o: (o[0], o[1]))
+        return best, old, new
 
-        return best(0, 0)[1]
+    def _finger(self, finger: str, a: tuple, b: tuple) -> list:
+        """Return the cheapest operations that rebuild one finger from stack ``a`` to ``b``."""
+        best, old, new = self._plan(a, b)
+        base = self.kit.base.name
+        steps: list = []
+        i = j = 0
+        while best[i, j][2][0] != "done":
+            choice = best[i, j][2]
+            below = (base, *new[:j])[-1]  # kept or turned into new[j - 1]
+            if choice[0] == "keep":
+                i, j = i + 1, j + 1
+            elif choice[0] == "turn":
+                steps += [
+                    SetupStep(finger, "loosen_bolt", old[i], on=below),
+                    SetupStep(finger, choice[1], old[i], old[i + 1 :], below, new[j]),
+                    SetupStep(finger, "tighten_bolt", new[j], on=below),
+                ]
+                i, j = i + 1, j + 1
+            else:
+                p, q = choice[1], choice[2]
+                steps += self._lift(finger, below, old[p:], old[i:p], new[j:q], new[q])
+                i, j = p + 1, q + 1
+        return steps
 
-    def _cost(self, steps) -> tuple:
-        return sum(self._units[x.operation] for x in steps), len(steps)
+    def _finger_units(self, a: tuple, b: tuple) -> tuple:
+        """Return (units, steps) of :meth:`_finger`'s choice, without building the steps."""
+        best, _, _ = self._plan(a, b)
+        return best[0, 0][:2]
 
     @staticmethod
-    def _lift(finger, below, piece, gone, come) -> list:
-        """Lift the top piece, take the old middle off, mount the new one, set the top back."""
+    def _lift(finger, below, piece, gone, come, becomes) -> list:
+        """Lift the piece, take the old run off, mount the new one, set the piece back."""
         steps = []
         under = (below, *gone)[-1]
         steps.append(SetupStep(finger, "loosen_bolt", piece[0], on=under))
@@ -365,8 +401,9 @@ class SetupTimes:
             steps.append(SetupStep(finger, "mount_module", module, on=on))
             steps.append(SetupStep(finger, "tighten_bolt", module, on=on))
         top = (below, *come)[-1]
-        steps.append(SetupStep(finger, "mount_module", piece[0], piece[1:], top))
-        steps.append(SetupStep(finger, "tighten_bolt", piece[0], on=top))
+        turned = "" if becomes == piece[0] else becomes
+        steps.append(SetupStep(finger, "mount_module", piece[0], piece[1:], top, turned))
+        steps.append(SetupStep(finger, "tighten_bolt", becomes, on=top))
         return steps
 
     def _build(self, finger: str, b: tuple) -> list:
@@ -440,38 +477,3 @@ class SetupTimes:
             left = self._finger_units(self._mirrored(a), self._mirrored(b))
             self._units_cache[key] = right[0] + left[0]
         return self._units_cache[key]
-
-    def _finger_units(self, a: tuple, b: tuple) -> tuple:
-        """Return (units, steps) of :meth:`_finger`'s choice, by the same recursion."""
-        tip = self.kit.tip.name
-        old, new = (*a, tip), (*b, tip)
-        u = self._units
-        loosen, tighten = u["loosen_bolt"], u["tighten_bolt"]
-        off = loosen + u["remove_module"]
-        on = u["mount_module"] + tighten
-        memo: dict = {}
-
-        def best(i: int, j: int) -> tuple:
-            if (i, j) in memo:
-                return memo[i, j]
-            if old[i:] == new[j:]:
-                memo[i, j] = (0, 0)
-                return memo[i, j]
-            found = []
-            if i < len(old) and j < len(new):
-                if old[i] == new[j]:
-                    found.append(best(i + 1, j + 1))
-                turn = self._turn_operation(old[i], new[j])
-                if turn is not None:
-                    above = best(i + 1, j + 1)
-                    found.append((loosen + u[turn] + tighten + above[0], 3 + above[1]))
-            for s in range(1, min(len(old) - i, len(new) - j) + 1):
-                if old[len(old) - s :] != new[len(new) - s :]:
-                    break
-                gone, come = len(old) - s - i, len(new) - s - j
-                if gone or come:
-                    found.append(((1 + gone) * off + (1 + come) * on, 4 + 2 * (gone + come)))
-            memo[i, j] = min(found)
-            return memo[i, j]
-
-        return best(0, 0)

@@ -121,7 +121,8 @@ def _run(steps, kit, finger, start, mirror):
             if step.carried:
                 piece = (step.module, *step.carried)
                 aside.remove(piece)
-                stack.extend(piece)
+                # A piece may be set back turned: its bottom module then becomes another.
+                stack.extend((step.becomes or step.module, *step.carried))
             else:
                 stack.append(step.module)
             loose.add(len(stack) - 1 - len(step.carried))
@@ -258,3 +259,30 @@ def test_the_quick_time_is_the_changeovers_time(paper_kit, times):
         a = sequences.configuration(int(i)).sequence
         b = sequences.configuration(int(j)).sequence
         assert times.units(a, b) == times.changeover(a, b).units
+
+
+def test_a_lifted_piece_goes_back_turned(times):
+    # C_3 -> B_3-C_4: lift C_3 with the tip, mount B_3, set the piece back turned into C_4.
+    change = times.changeover(("C_3",), ("B_3", "C_4"))
+    right = [s for s in change.steps if s.finger == "right"]
+    assert [(s.operation, s.module, s.becomes) for s in right] == [
+        ("loosen_bolt", "C_3", ""),
+        ("remove_module", "C_3", ""),
+        ("mount_module", "B_3", ""),
+        ("tighten_bolt", "B_3", ""),
+        ("mount_module", "C_3", "C_4"),
+        ("tighten_bolt", "C_4", ""),
+    ]
+
+
+def test_going_through_another_configuration_is_never_quicker(paper_kit, times):
+    # A rebuild through an intermediate configuration is a series of the same operations,
+    # so the direct one must not take longer (the changeover is the least over its moves).
+    sequences = enumerate_sequences(paper_kit, max_length=4)
+    rng = np.random.default_rng(5)
+    worse = 0
+    for i, j, k in rng.choice(len(sequences), size=(400, 3)):
+        a, b, c = (sequences.configuration(int(x)).sequence for x in (i, j, k))
+        if times.units(a, c) > times.units(a, b) + times.units(b, c):
+            worse += 1
+    assert worse == 0
