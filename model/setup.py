@@ -339,7 +339,7 @@ class SetupTimes:
                 if old[i:] == new[j:]:
                     best[i, j] = (0, 0, ("done",))
                     continue
-                options = []
+                options: list = []
                 if old[i] == new[j]:
                     above = best[i + 1, j + 1]
                     options.append((above[0], above[1], ("keep",)))
