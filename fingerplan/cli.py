@@ -394,6 +394,7 @@ def cmd_plan(args) -> int:
             model=args.model,
             stop=stop,
             setup=setup,
+            setup_front=args.setup_front,
         )
     if schedule is not None:
         from fingerplan.schedule import plan_schedule
@@ -695,6 +696,7 @@ def cmd_demo(args) -> int:
                         solver_progress=bar.solver,
                         stop=stop,
                         setup=setup,
+                        setup_front=True,
                     )
                 )
     written = write_outputs(
@@ -766,6 +768,11 @@ def _fill(name: str, p) -> None:
             "--schedule",
             metavar="FILE.csv",
             help="a production schedule (columns part, lot): its changeovers and times",
+        )
+        p.add_argument(
+            "--setup-front",
+            action="store_true",
+            help="also the front of utility against setup time (a quarter of --time-limit)",
         )
         p.add_argument(
             "--reorder",

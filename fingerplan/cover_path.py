@@ -91,6 +91,7 @@ def solve(
     settings: Settings,
     *,
     pareto: bool = True,
+    setup_front: bool = False,
     stop: StopRequest | None = None,
     solver_progress=None,
     verifiers=VERIFIERS,
@@ -107,6 +108,9 @@ def solve(
     settings : Settings
     pareto : bool
         Also solve the Pareto front (best utility with 1, 2, ... configurations).
+    setup_front : bool
+        Also solve the front of utility against setup time (where the kit has a setup
+        table).
     stop : StopRequest, optional
     solver_progress : callable, optional
         ``solver_progress(stage, objective, bound)``.
@@ -147,7 +151,7 @@ def solve(
     timings = {"cover": cover.solve_seconds}
     if times is not None:
         plan = with_setup(plan, times)
-        if pareto and not cover.stopped and cover.gripped:
+        if setup_front and not cover.stopped and cover.gripped:
             t = time.perf_counter()
             front = setup_front_of(plan, data, ask, times, cover.assignment, stop)
             plan = replace(plan, setup_front=front)

@@ -28,6 +28,7 @@ def plan_family(
     model: str = "auto",
     stop: StopRequest | None = None,
     setup=None,
+    setup_front: bool = False,
 ) -> Plan:
     """Plan the fewest finger configurations that grip a part family with the best utility.
 
@@ -57,6 +58,9 @@ def plan_family(
     setup : str, Path or SetupTable, optional
         MTM setup times to use instead of the kit's ``[setup]`` table (a TOML file with a
         ``[setup]`` table).
+    setup_front : bool
+        Also solve the front of total utility against setup time (a quarter of the time
+        limit, at least 5 s; where the kit has a setup table).
 
     Returns
     -------
@@ -67,4 +71,5 @@ def plan_family(
     prepared = prepare(
         problem, parts, executor=executor, poses=poses, stop=stop, progress=progress
     )
-    return plan(problem, prepared, Cover(), stop=stop, solver_progress=solver_progress)
+    goal = Cover(setup_front=setup_front)
+    return plan(problem, prepared, goal, stop=stop, solver_progress=solver_progress)

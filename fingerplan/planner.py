@@ -304,9 +304,12 @@ class Cover:
     ----------
     pareto : bool
         Also solve the Pareto front (best utility with 1, 2, ... configurations).
+    setup_front : bool
+        Also solve the front of utility against setup time (kits with a setup table).
     """
 
     pareto: bool = True
+    setup_front: bool = False
 
     def run(self, problem: Problem, prepared: Prepared, stop, solver_progress) -> Plan:
         """Solve the verified cover on the problem's path; see :func:`plan`."""
@@ -314,6 +317,7 @@ class Cover:
 
         common: dict[str, Any] = dict(
             pareto=self.pareto,
+            setup_front=self.setup_front,
             stop=stop,
             solver_progress=solver_progress,
             verifiers=problem.verifiers,

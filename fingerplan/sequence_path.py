@@ -100,6 +100,7 @@ def solve(
     settings,
     *,
     pareto: bool = True,
+    setup_front: bool = False,
     stop: StopRequest | None = None,
     solver_progress=None,
     verifiers=VERIFIERS,
@@ -113,6 +114,8 @@ def solve(
     kit, gripper, settings
     pareto : bool
         Also solve the Pareto front of the final selection.
+    setup_front : bool
+        Also solve the front of utility against setup time of the final selection.
     stop : StopRequest, optional
     solver_progress : callable, optional
     verifiers : sequence of VerifierFactory
@@ -197,6 +200,7 @@ def solve(
         gripper,
         final,
         pareto=pareto,
+        setup_front=setup_front,
         stop=stop,
         solver_progress=solver_progress,
         verifiers=verifiers,

@@ -57,4 +57,6 @@ def two_family(tmp_path_factory):
 def two_plan(two_family):
     from fingerplan.family import plan_family
 
-    return plan_family(two_family, "schunk-egl-90", "wbk-paper", Settings(time_limit=10))
+    return plan_family(
+        two_family, "schunk-egl-90", "wbk-paper", Settings(time_limit=10), setup_front=True
+    )

@@ -42,5 +42,5 @@ def test_piped_tables_are_not_cut(capsys):
 def test_subcommand_help_still_lists_its_options(capsys):
     assert main(["plan", "--help"]) == 0
     out = capsys.readouterr().out
-    for option in ("--setup", "--schedule", "--reorder", "--pdf", "--kit"):
+    for option in ("--setup", "--schedule", "--reorder", "--pdf", "--setup-front", "--kit"):
         assert option in out

@@ -65,6 +65,12 @@ def test_a_setup_file_given_instead_of_the_kits(small_family, quick, small_plan,
     assert check_plan(data) == []
 
 
+def test_the_setup_front_is_asked_for(small_plan):
+    # Plans solve it only when asked (plan --setup-front, and the demo): it takes time.
+    assert small_plan.setup_front is None and "setup_front" not in small_plan.to_dict()
+    assert small_plan.setup is not None and small_plan.stock is not None
+
+
 def test_stock_is_the_most_any_configuration_uses(paper_kit):
     configs = [
         Configuration(paper_kit, ("C_1", "C_3", "B_2")),
