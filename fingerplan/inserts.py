@@ -118,7 +118,10 @@ def insert_quality(
         torque_scale,
         contacts.torsional_mu,
     )
-    hold = holding_check(len(contacts), contacts.soft).check(
+    # An insert's contacts lie on a shaped surface, not in one pad plane, so the rigid pad's
+    # distribution of normal forces does not apply: each contact's normal force is free, and
+    # sliding and twisting share one friction budget per contact, as on pads.
+    hold = holding_check(len(contacts), contacts.soft, normals="free", cone="elliptic").check(
         contacts.points,
         contacts.normals,
         contacts.mu,
