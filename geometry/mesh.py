@@ -11,6 +11,22 @@ faces is simplified for the geometry checks, with the measured Hausdorff distanc
 original in ``Part.repairs``; one with more than ``max_load_faces`` is refused before its
 file is parsed, as far as the format tells the count up front (binary STL headers, PLY and
 OFF headers, OBJ and ASCII STL keywords).
+
+**Open seams.** Real exports often leave seams open: the two sides of a seam carry the same
+edge cut differently (a T-junction: a long edge on one side, several short ones on the other)
+or vertices a hair apart. Open edges are stitched before anything else: open-edge corners
+within ``gap_tolerance`` of each other are snapped together, and an open edge with open-edge
+corners lying on it is split at them, so that both sides pair up; holes of three or four edges
+that remain are filled. A repair that would change the volume by more than
+:data:`MAX_REPAIR_VOLUME_FRACTION` is refused (``"unsafe_repair"``): that is a gap, not a seam.
+
+**Several shells.** Closed shells that touch, interpenetrate or nest (within
+``gap_tolerance``) are one rigid part, a pressed-in sub-assembly: its mesh is their union
+(manifold3d booleans), so volume, mass and centre of mass count any overlap once, collisions
+see all of them and the grasp search sees the outer surface only. A shell wholly inside the
+material of another one is a cavity (as the file's winding says, or turned so). Bodies further
+apart than the tolerance are separate parts: :func:`load_part` refuses them, naming the count
+and the gap, and :func:`load_parts` returns each as its own part (``name#1``, ``name#2``...).
 """
 
 from __future__ import annotations
@@ -23,13 +39,26 @@ from pathlib import Path
 
 import numpy as np
 import trimesh
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
 
 from fingerplan.model import InputError
 from fingerplan.model.settings import UNITS_TO_MM
 
 from .simplify import BYTES_PER_FACE, MAX_FACES, MAX_LOAD_FACES, merge_exact, simplify
 
-__all__ = ["UNITS", "PartError", "Part", "load_part", "winding_numbers"]
+__all__ = [
+    "UNITS",
+    "GAP_TOLERANCE",
+    "MAX_SHELLS",
+    "MAX_REPAIR_VOLUME_FRACTION",
+    "PartError",
+    "Part",
+    "load_part",
+    "load_parts",
+    "winding_numbers",
+]
 
 log = logging.getLogger(__name__)
 
@@ -48,6 +77,20 @@ SUGGEST_SIZE_MM = (10.0, 1000.0)
 MM3_PER_CM3 = 1000.0
 KG_PER_G = 1e-3
 
+GAP_TOLERANCE = 0.05
+"""Shells closer than this (mm) touch, and seam corners closer than this are one corner: a
+pressed fit is drawn with no gap, and a seam's two sides of one curve differ by far less."""
+
+MAX_SHELLS = 1000
+"""A mesh with more closed shells than this is refused (a point cloud of tiny shells, a
+whole assembly in one file): each shell costs booleans and containment tests."""
+
+MAX_REPAIR_VOLUME_FRACTION = 0.01
+"""Stitching seams and filling small holes may change the volume by at most this fraction."""
+
+PROBES_PER_SHELL = 16
+"""Vertices of a shell whose winding numbers decide whether it lies inside another shell."""
+
 REASONS = (
     "empty",
     "no_triangles",
@@ -60,6 +103,9 @@ REASONS = (
     "bad_setting",
     "no_stable_pose",
     "too_large",
+    "too_many_shells",
+    "unsafe_repair",
+    "bad_pose",
 )
 """Codes of :attr:`PartError.reason`."""
 
@@ -159,6 +205,8 @@ def load_part(
     file_type: str | None = None,
     max_faces: int = MAX_FACES,
     max_load_faces: int = MAX_LOAD_FACES,
+    gap_tolerance: float = GAP_TOLERANCE,
+    max_shells: int = MAX_SHELLS,
 ) -> Part:
     """Load a part file (or its bytes), repair it safely and compute its mass.
 
@@ -180,6 +228,11 @@ def load_part(
     max_load_faces : int
         A mesh with more faces is refused (memory: about
         :data:`~fingerplan.geometry.simplify.BYTES_PER_FACE` bytes per face to load).
+    gap_tolerance : float
+        Shells closer than this are one rigid part, and open-edge corners closer than this
+        are stitched together, mm (after scaling to mm).
+    max_shells : int
+        A mesh with more closed shells is refused.
 
     Returns
     -------
@@ -190,12 +243,89 @@ def load_part(
     PartError
         With ``reason`` ``"empty"`` (no content), ``"no_triangles"``, ``"not_a_mesh"``,
         ``"non_finite"`` (NaN or infinite coordinates), ``"no_volume"`` (open, a triangle
-        soup, or zero volume after repair), ``"several_bodies"``, ``"unreadable"`` (missing
-        or corrupt file), ``"unsupported"`` (a format trimesh cannot read),
-        ``"too_large"`` (more than ``max_load_faces`` faces, or a simplification that
-        does not stay a closed surface) or ``"bad_setting"`` (unknown units, non-positive
-        density, face limits).
+        soup, or zero volume after repair), ``"several_bodies"`` (bodies further apart than
+        ``gap_tolerance``: use :func:`load_parts`), ``"too_many_shells"``,
+        ``"unsafe_repair"`` (closing the seams would change the volume by more than
+        :data:`MAX_REPAIR_VOLUME_FRACTION`), ``"unreadable"`` (missing or corrupt file),
+        ``"unsupported"`` (a format trimesh cannot read), ``"too_large"`` (more than
+        ``max_load_faces`` faces, or a simplification that does not stay a closed surface)
+        or ``"bad_setting"`` (unknown units, non-positive density, face limits,
+        tolerance).
     """
+    return _load(
+        source,
+        name,
+        units,
+        density,
+        file_type,
+        max_faces,
+        max_load_faces,
+        gap_tolerance,
+        max_shells,
+        split=False,
+    )[0]
+
+
+def load_parts(
+    source,
+    *,
+    name: str | None = None,
+    units: str = "mm",
+    density: float = 2.7,
+    file_type: str | None = None,
+    max_faces: int = MAX_FACES,
+    max_load_faces: int = MAX_LOAD_FACES,
+    gap_tolerance: float = GAP_TOLERANCE,
+    max_shells: int = MAX_SHELLS,
+    split: bool = True,
+) -> tuple:
+    """Load a part file that may hold several separate parts (one print plate, say).
+
+    Parameters are those of :func:`load_part`, and:
+
+    Parameters
+    ----------
+    split : bool
+        Return each body further than ``gap_tolerance`` from the others as its own part;
+        with False this is :func:`load_part` (a file of several bodies is refused).
+
+    Returns
+    -------
+    tuple of Part
+        In the order of each body's first face in the file. With more than one body, each
+        is named ``name#1``, ``name#2``, ...; a single body keeps the plain name.
+
+    Raises
+    ------
+    PartError
+        As :func:`load_part`, except ``"several_bodies"`` when ``split`` is True.
+    """
+    return _load(
+        source,
+        name,
+        units,
+        density,
+        file_type,
+        max_faces,
+        max_load_faces,
+        gap_tolerance,
+        max_shells,
+        split=bool(split),
+    )
+
+
+def _load(
+    source,
+    name,
+    units,
+    density,
+    file_type,
+    max_faces,
+    max_load_faces,
+    gap_tolerance,
+    max_shells,
+    split,
+) -> tuple:
     label = _label(source, name)
     if units not in UNITS:
         raise PartError(
@@ -203,9 +333,23 @@ def load_part(
         )
     if not (np.isfinite(density) and density > 0):
         raise PartError("bad_setting", f"density must be positive g/cm^3, got {density!r}", label)
-    for key, value in (("max_faces", max_faces), ("max_load_faces", max_load_faces)):
-        if isinstance(value, bool) or not isinstance(value, int) or value < 4:
-            raise PartError("bad_setting", f"{key} must be an integer >= 4, got {value!r}", label)
+    for key, value, low in (
+        ("max_faces", max_faces, 4),
+        ("max_load_faces", max_load_faces, 4),
+        ("max_shells", max_shells, 1),
+    ):
+        if isinstance(value, bool) or not isinstance(value, int) or value < low:
+            raise PartError(
+                "bad_setting", f"{key} must be an integer >= {low}, got {value!r}", label
+            )
+    if (
+        isinstance(gap_tolerance, bool)
+        or not isinstance(gap_tolerance, (int, float))
+        or not (np.isfinite(gap_tolerance) and gap_tolerance >= 0)
+    ):
+        raise PartError(
+            "bad_setting", f"gap_tolerance must be a length >= 0 mm, got {gap_tolerance!r}", label
+        )
     vertices, faces, file_normals = _read(source, file_type, label, max_load_faces)
     scale = UNITS[units]
     vertices = vertices * scale
@@ -218,8 +362,28 @@ def load_part(
         vertices, faces, error = _simplified(vertices, faces, max_faces, repairs, label)
     mesh = trimesh.Trimesh(vertices, faces, process=False, validate=False)
     del vertices, faces
-    mesh = _repair(mesh, file_normals, repairs, label)
-    mesh = _one_solid(mesh, repairs, label)
+    mesh = _repair(mesh, file_normals, repairs, label, float(gap_tolerance))
+    bodies = _solids(mesh, repairs, label, float(gap_tolerance), max_shells, split)
+    parts = []
+    for k, (body, body_repairs) in enumerate(bodies):
+        part_name = f"{label}#{k + 1}" if len(bodies) > 1 else label
+        parts.append(
+            _part(
+                body,
+                part_name,
+                source,
+                units,
+                scale,
+                density,
+                repairs + body_repairs,
+                original_faces,
+                error,
+            )
+        )
+    return tuple(parts)
+
+
+def _part(mesh, label, source, units, scale, density, repairs, original_faces, error) -> Part:
     for array in (mesh.vertices, mesh.faces):
         array.flags.writeable = False
     volume = float(mesh.volume)
@@ -468,7 +632,9 @@ def _looks_like(data: bytes, file_type: str) -> bool:
 # -- repairs ------------------------------------------------------------------------------
 
 
-def _repair(mesh: trimesh.Trimesh, file_normals, repairs: list, label: str) -> trimesh.Trimesh:
+def _repair(
+    mesh: trimesh.Trimesh, file_normals, repairs: list, label: str, gap_tolerance: float = 0.0
+) -> trimesh.Trimesh:
     """Make the safe repairs, listing each in ``repairs``; refuse what holds no volume."""
     n_faces = len(mesh.faces)
     _check_normals(mesh.face_normals, file_normals, repairs)
@@ -476,6 +642,55 @@ def _repair(mesh: trimesh.Trimesh, file_normals, repairs: list, label: str) -> t
     mesh.merge_vertices()
     if len(mesh.vertices) < n_vertices:
         repairs.append(f"merged duplicate vertices: {n_vertices} -> {len(mesh.vertices)} vertices")
+    mesh = _drop_degenerate(mesh, repairs)
+    if len(mesh.faces) == 0:
+        raise PartError("no_volume", f"all {n_faces} triangles are degenerate", label)
+    if not mesh.is_watertight and _is_soup(mesh):
+        raise PartError("no_volume", _why_open(mesh), label)
+    change = 0.0
+    stitched = 0
+    if not mesh.is_watertight and gap_tolerance > 0:
+        mesh, change, stitched = _stitch(mesh, gap_tolerance, repairs)
+    filled = np.zeros((0, 3), np.int64)
+    if not mesh.is_watertight:
+        before = len(mesh.faces)
+        trimesh.repair.fill_holes(mesh)
+        if len(mesh.faces) > before and mesh.is_watertight:
+            repairs.append(f"filled small holes with {len(mesh.faces) - before} faces")
+            filled = np.arange(before, len(mesh.faces))
+    if not mesh.is_watertight:
+        text = _why_open(mesh)
+        if stitched:
+            text = text.replace(
+                "open edges", f"open edges left (of {stitched + _open_edges(mesh)})", 1
+            )
+        raise PartError("no_volume", text, label)
+    if not mesh.is_winding_consistent:
+        trimesh.repair.fix_winding(mesh)
+        repairs.append("made the winding of the faces consistent")
+        if not mesh.is_winding_consistent:
+            raise PartError(
+                "no_volume",
+                "the surface is not orientable (its faces cannot be wound consistently)",
+                label,
+            )
+    if stitched or len(filled):
+        change += _fill_volume(mesh, filled)
+        volume = abs(float(mesh.volume))
+        if change > MAX_REPAIR_VOLUME_FRACTION * volume:
+            percent = 100 * change / max(volume, 1e-300)
+            raise PartError(
+                "unsafe_repair",
+                f"closing the open edges would change the volume by {percent:.2g} % (more "
+                f"than {100 * MAX_REPAIR_VOLUME_FRACTION:g} %): the surface has gaps, not "
+                "seams; close it in CAD and export it again",
+                label,
+            )
+    return mesh
+
+
+def _drop_degenerate(mesh: trimesh.Trimesh, repairs: list) -> trimesh.Trimesh:
+    """Remove faces with a repeated vertex, duplicates, zero-area faces and unused vertices."""
     faces = mesh.faces
     collapsed = (
         (faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2]) | (faces[:, 2] == faces[:, 0])
@@ -483,10 +698,7 @@ def _repair(mesh: trimesh.Trimesh, file_normals, repairs: list, label: str) -> t
     if collapsed.any():
         mesh.update_faces(~collapsed)
         repairs.append(f"removed {int(collapsed.sum())} faces with a repeated vertex")
-    unique = mesh.unique_faces()
-    if not unique.all():
-        mesh.update_faces(unique)
-        repairs.append(f"removed {int((~unique).sum())} duplicate faces")
+    mesh = _drop_duplicates(mesh, repairs)
     zero_area = mesh.area_faces <= 1e-12 * max(float(mesh.scale), 1.0) ** 2
     if zero_area.any() and len(mesh.faces) > zero_area.sum():
         trial = mesh.copy()
@@ -498,27 +710,233 @@ def _repair(mesh: trimesh.Trimesh, file_normals, repairs: list, label: str) -> t
     if n_unused:
         mesh.remove_unreferenced_vertices()
         repairs.append(f"removed {n_unused} vertices no face uses")
-    if len(mesh.faces) == 0:
-        raise PartError("no_volume", f"all {n_faces} triangles are degenerate", label)
-    if not mesh.is_watertight and _is_soup(mesh):
-        raise PartError("no_volume", _why_open(mesh), label)
-    if not mesh.is_watertight:
-        before = len(mesh.faces)
-        trimesh.repair.fill_holes(mesh)
-        if len(mesh.faces) > before and mesh.is_watertight:
-            repairs.append(f"filled small holes with {len(mesh.faces) - before} faces")
-    if not mesh.is_watertight:
-        raise PartError("no_volume", _why_open(mesh), label)
-    if not mesh.is_winding_consistent:
-        trimesh.repair.fix_winding(mesh)
-        repairs.append("made the winding of the faces consistent")
-        if not mesh.is_winding_consistent:
-            raise PartError(
-                "no_volume",
-                "the surface is not orientable (its faces cannot be wound consistently)",
-                label,
-            )
     return mesh
+
+
+def _drop_duplicates(mesh: trimesh.Trimesh, repairs: list) -> trimesh.Trimesh:
+    """Remove duplicate faces; a face and its reverse where two shells touch both go.
+
+    Two solids drawn touching over shared triangles (halves of a split body, an insert
+    filling a cavity) carry each shared triangle twice, wound opposite ways: removing both
+    leaves the surface of their union. That is done only when it leaves the surface closed;
+    otherwise one copy of each duplicate stays.
+    """
+    faces = np.asarray(mesh.faces)
+    key = np.sort(faces, axis=1)
+    _, first, inverse, counts = np.unique(
+        key, axis=0, return_index=True, return_inverse=True, return_counts=True
+    )
+    inverse = inverse.reshape(-1)
+    if (counts == 1).all():
+        return mesh
+    keep_one = np.zeros(len(faces), bool)
+    keep_one[first] = True
+    # orientation of each face relative to its sorted corners: the cyclic order after the
+    # smallest corner
+    smallest = np.argmin(faces, axis=1)
+    rows = np.arange(len(faces))
+    after = faces[rows, (smallest + 1) % 3] < faces[rows, (smallest + 2) % 3]
+    ups = np.bincount(inverse, weights=after, minlength=len(counts))
+    opposite = (counts == 2) & (ups == 1)
+    if opposite.any():
+        trial = mesh.copy()
+        trial.update_faces(keep_one & ~opposite[inverse])
+        one = mesh.copy()
+        one.update_faces(keep_one)
+        if trial.is_watertight or not one.is_watertight:
+            repairs.append(
+                f"removed {int(opposite.sum())} pairs of coincident faces wound opposite ways "
+                "(where two shells touch)"
+            )
+            extra = int((~keep_one).sum()) - int(opposite.sum())
+            if extra:
+                repairs.append(f"removed {extra} duplicate faces")
+            return trial
+    mesh.update_faces(keep_one)
+    repairs.append(f"removed {int((~keep_one).sum())} duplicate faces")
+    return mesh
+
+
+def _open_edges(mesh: trimesh.Trimesh) -> int:
+    counts = np.bincount(mesh.edges_unique_inverse, minlength=len(mesh.edges_unique))
+    return int((counts == 1).sum())
+
+
+def _cone_volumes(triangles: np.ndarray, apex: np.ndarray) -> np.ndarray:
+    """Signed volumes (k,) of the tetrahedra from ``apex`` (k, 3) to ``triangles`` (k, 3, 3)."""
+    a, b, c = (triangles[:, i] - apex for i in range(3))
+    return np.einsum("ij,ij->i", a, np.cross(b, c)) / 6.0
+
+
+STITCH_PASSES = 8
+"""Rounds of T-junction splitting (a face with T-junctions on two edges takes two)."""
+
+
+def _stitch(mesh: trimesh.Trimesh, tol: float, repairs: list):
+    """Close open seams: snap open-edge corners together, split open edges at T-junctions.
+
+    Returns ``(mesh, volume change mm^3, open edges closed)``. Only corners of open edges
+    move, by at most ``tol``; the volume change is what the faces sweep as their corners move
+    (first order) plus the slivers the T-junction splits add.
+    """
+    open_before = _open_edges(mesh)
+    vertices = np.array(mesh.vertices, dtype=float)
+    faces = np.array(mesh.faces, dtype=np.int64)
+    change = 0.0
+    n_snapped = 0
+    # corners of open edges closer than tol become one corner
+    corners = np.unique(_boundary_edges(faces)[0])
+    pairs = cKDTree(vertices[corners]).query_pairs(tol, output_type="ndarray")
+    if len(pairs):
+        n = len(corners)
+        graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+        _, group = connected_components(graph, directed=False)
+        first = np.full(group.max() + 1, n)
+        np.minimum.at(first, group, np.arange(n))
+        target = np.arange(len(vertices))
+        target[corners] = corners[first[group]]
+        new = target[faces]
+        changed = np.any(new != faces, axis=1)
+        n_snapped = int((target != np.arange(len(vertices))).sum())
+        before = vertices[faces[changed]]
+        after = vertices[new[changed]]
+        # first order: each face sweeps its area along the mean move of its corners
+        area_normal = np.cross(before[:, 1] - before[:, 0], before[:, 2] - before[:, 0]) / 2
+        swept = np.einsum("ij,ij->i", area_normal, (after - before).mean(axis=1))
+        change += float(np.abs(swept).sum())
+        faces = new
+        keep = (
+            (faces[:, 0] != faces[:, 1])
+            & (faces[:, 1] != faces[:, 2])
+            & (faces[:, 2] != faces[:, 0])
+        )
+        faces = faces[keep]
+        _, first_face = np.unique(np.sort(faces, axis=1), axis=0, return_index=True)
+        faces = faces[np.sort(first_face)]
+    n_split = 0
+    for _ in range(STITCH_PASSES):
+        faces, split, moved = _split_t_junctions(vertices, faces, tol)
+        if not split:
+            break
+        n_split += split
+        change += moved
+    if n_snapped == 0 and n_split == 0:
+        return mesh, 0.0, 0
+    stitched = trimesh.Trimesh(vertices, faces, process=False, validate=False)
+    stitched.remove_unreferenced_vertices()
+    closed = open_before - _open_edges(stitched)
+    if closed <= 0:
+        return mesh, 0.0, 0
+    how = []
+    if n_snapped:
+        how.append(f"{n_snapped} corners snapped together")
+    if n_split:
+        how.append(f"{n_split} edges split at T-junctions")
+    repairs.append(
+        f"stitched open seams within {tol:g} mm: closed {closed} of {open_before} open edges "
+        f"({', '.join(how)})"
+    )
+    return stitched, change, closed
+
+
+def _boundary_edges(faces: np.ndarray):
+    """Open edges as ``(edges (m, 2) in face order, face (m,), corner (m,))``."""
+    edges = np.stack([faces, np.roll(faces, -1, axis=1)], axis=2).reshape(-1, 2)
+    key = np.sort(edges, axis=1)
+    _, inverse, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+    once = np.flatnonzero(counts[inverse.reshape(-1)] == 1)
+    return edges[once], once // 3, once % 3
+
+
+def _split_t_junctions(vertices: np.ndarray, faces: np.ndarray, tol: float):
+    """Split open edges at open-edge corners lying on them (one edge per face per call).
+
+    Returns ``(faces, edges split, volume change bound)``.
+    """
+    edges, face, corner = _boundary_edges(faces)
+    if len(edges) == 0:
+        return faces, 0, 0.0
+    corners = np.unique(edges)
+    start, end = vertices[edges[:, 0]], vertices[edges[:, 1]]
+    length = np.linalg.norm(end - start, axis=1)
+    tree = cKDTree(vertices[corners])
+    near = tree.query_ball_point((start + end) / 2, length / 2 + tol)
+    counts = np.array([len(n) for n in near])
+    if counts.sum() == 0:
+        return faces, 0, 0.0
+    edge_of = np.repeat(np.arange(len(edges)), counts)
+    point = corners[np.concatenate([np.asarray(n, dtype=np.int64) for n in near])]
+    third = faces[face[edge_of], (corner[edge_of] + 2) % 3]
+    ok = (point != edges[edge_of, 0]) & (point != edges[edge_of, 1]) & (point != third)
+    edge_of, point = edge_of[ok], point[ok]
+    d = end[edge_of] - start[edge_of]
+    t = np.einsum("ij,ij->i", vertices[point] - start[edge_of], d) / np.maximum(
+        length[edge_of] ** 2, 1e-300
+    )
+    off = np.linalg.norm(vertices[point] - start[edge_of] - t[:, None] * d, axis=1)
+    margin = tol / np.maximum(length[edge_of], 1e-300)
+    ok = (off <= tol) & (t > margin) & (t < 1 - margin)
+    edge_of, point, t = edge_of[ok], point[ok], t[ok]
+    if len(edge_of) == 0:
+        return faces, 0, 0.0
+    # one edge per face in this call: the first open edge of the face that has T-junctions
+    edge_ids = np.unique(edge_of)
+    _, first = np.unique(face[edge_ids], return_index=True)
+    chosen = np.zeros(len(edges), bool)
+    chosen[edge_ids[first]] = True
+    pick = chosen[edge_of]
+    edge_of, point, t = edge_of[pick], point[pick], t[pick]
+    order = np.lexsort((t, edge_of))
+    edge_of, point = edge_of[order], point[order]
+    new_faces = []
+    change = 0.0
+    split_faces = []
+    for e in np.unique(edge_of):
+        inside = point[edge_of == e]
+        a, b = edges[e]
+        c = faces[face[e], (corner[e] + 2) % 3]
+        chain = np.concatenate([[a], inside, [b]])
+        fan = np.stack([chain[:-1], chain[1:], np.full(len(chain) - 1, c)], axis=1)
+        new_faces.append(fan)
+        split_faces.append(face[e])
+        apex = vertices[faces[face[e]]].mean(axis=0)[None]
+        change += abs(
+            float(_cone_volumes(vertices[fan], apex).sum())
+            - float(_cone_volumes(vertices[faces[face[e]]][None], apex)[0])
+        )
+    keep = np.ones(len(faces), bool)
+    keep[split_faces] = False
+    faces = np.vstack([faces[keep], *new_faces])
+    return faces, len(split_faces), change
+
+
+def _fill_volume(mesh: trimesh.Trimesh, filled: np.ndarray) -> float:
+    """Volume bound (mm^3) of the faces that filled holes: each hole's cap against a cone.
+
+    A planar cap adds nothing beyond the cone from its own corners' centroid; a warped one
+    adds the volume between the two.
+    """
+    if len(filled) == 0:
+        return 0.0
+    faces = mesh.faces[filled]
+    n = len(faces)
+    edges = np.stack([faces, np.roll(faces, -1, axis=1)], axis=2).reshape(-1, 2)
+    key = np.sort(edges, axis=1)
+    _, inverse = np.unique(key, axis=0, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    owner = np.repeat(np.arange(n), 3)
+    order = np.argsort(inverse, kind="stable")
+    same = inverse[order][1:] == inverse[order][:-1]
+    links = np.stack([owner[order][:-1][same], owner[order][1:][same]], axis=1)
+    graph = coo_matrix((np.ones(len(links)), (links[:, 0], links[:, 1])), shape=(n, n))
+    _, hole = connected_components(graph, directed=False)
+    total = 0.0
+    triangles = np.asarray(mesh.vertices)[faces]
+    for h in range(hole.max() + 1):
+        tri = triangles[hole == h]
+        apex = tri.reshape(-1, 3).mean(axis=0)[None]
+        total += abs(float(_cone_volumes(tri, apex).sum()))
+    return total
 
 
 def _face_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
@@ -640,32 +1058,32 @@ def winding_numbers(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
     return out
 
 
-def _one_solid(mesh: trimesh.Trimesh, repairs: list, label: str) -> trimesh.Trimesh:
-    """Orient every shell outward (cavities inward) and refuse several separate bodies."""
+def _solids(
+    mesh: trimesh.Trimesh,
+    repairs: list,
+    label: str,
+    tol: float = GAP_TOLERANCE,
+    max_shells: int = MAX_SHELLS,
+    split: bool = False,
+) -> list:
+    """Orient every shell outward (cavities inward) and join the shells into rigid bodies.
+
+    Returns a list of ``(mesh, repairs of that body)``: one entry, unless ``split`` and the
+    mesh holds bodies further apart than ``tol``.
+    """
     n_faces = len(mesh.faces)
     labels = trimesh.graph.connected_component_labels(mesh.face_adjacency, node_count=n_faces)
     n_shells = int(labels.max()) + 1
+    if n_shells > max_shells:
+        raise PartError(
+            "too_many_shells",
+            f"the mesh holds {n_shells:,} closed shells, more than the {max_shells:,} one part "
+            "may have; export the part alone, or fewer bodies per file",
+            label,
+        )
     triangles = mesh.triangles
     signed = np.einsum("ij,ij->i", triangles[:, 0], np.cross(triangles[:, 1], triangles[:, 2]))
     shell_volume = np.bincount(labels, weights=signed / 6.0, minlength=n_shells)
-    depth = np.zeros(n_shells, dtype=int)
-    if n_shells > 1:
-        lo = np.full((n_shells, 3), np.inf)
-        hi = np.full((n_shells, 3), -np.inf)
-        corner_shell = np.repeat(labels, 3)
-        np.minimum.at(lo, corner_shell, triangles.reshape(-1, 3))
-        np.maximum.at(hi, corner_shell, triangles.reshape(-1, 3))
-        first_corner = np.zeros(n_shells, dtype=int)
-        first_corner[labels[::-1]] = np.arange(n_faces)[::-1]
-        probes = triangles[first_corner, 0]
-        for j in range(n_shells):
-            inside_box = np.all((lo >= lo[j]) & (hi <= hi[j]), axis=1)
-            inside_box[j] = False
-            candidates = np.flatnonzero(inside_box)
-            if len(candidates) == 0:
-                continue
-            winding = winding_numbers(probes[candidates], triangles[labels == j])
-            depth[candidates[np.abs(winding) > 0.5]] += 1
     size = float(np.linalg.norm(mesh.extents))
     flat = np.abs(shell_volume) <= 1e-9 * max(size, 1e-3) ** 3
     if flat.any():
@@ -675,6 +1093,10 @@ def _one_solid(mesh: trimesh.Trimesh, repairs: list, label: str) -> trimesh.Trim
             "onto themselves)",
             label,
         )
+    inside = _containment(mesh, labels, n_shells, shell_volume) if n_shells > 1 else {}
+    depth = np.zeros(n_shells, dtype=int)
+    for i, containers in inside.items():
+        depth[i] = len(containers)
     solid = depth % 2 == 0
     flip = (solid & (shell_volume < 0)) | (~solid & (shell_volume > 0))
     if flip.any():
@@ -686,15 +1108,12 @@ def _one_solid(mesh: trimesh.Trimesh, repairs: list, label: str) -> trimesh.Trim
             repairs.append("inverted the faces: the normals pointed into the part")
         else:
             repairs.append(f"reoriented {int(flip.sum())} of {n_shells} shells")
-    n_bodies = int(solid.sum())
-    if n_bodies > 1:
-        raise PartError(
-            "several_bodies",
-            f"the mesh holds {n_bodies} separate bodies"
-            + (f" (and {n_shells - n_bodies} internal cavities)" if n_shells > n_bodies else "")
-            + "; load each body as its own part",
-            label,
-        )
+    # a body is a solid shell with the cavities directly inside it
+    body = np.arange(n_shells)
+    for i in np.flatnonzero(~solid):
+        parents = [j for j in inside.get(i, ()) if depth[j] == depth[i] - 1]
+        body[i] = parents[0] if parents else i
+    bodies = np.flatnonzero(solid)
     volume = float(np.abs(shell_volume[solid]).sum() - np.abs(shell_volume[~solid]).sum())
     if not volume > 1e-9 * max(size, 1e-3) ** 3:
         raise PartError(
@@ -703,9 +1122,192 @@ def _one_solid(mesh: trimesh.Trimesh, repairs: list, label: str) -> trimesh.Trim
             "folded onto itself",
             label,
         )
-    if n_shells > 1:
-        repairs.append(f"kept {n_shells - 1} internal cavities as part of the body")
+    n_cavities = n_shells - len(bodies)
+    if len(bodies) == 1:
+        if n_shells > 1:
+            repairs.append(f"kept {n_shells - 1} internal cavities as part of the body")
+        return [(mesh, [])]
+    return _join_bodies(mesh, labels, body, bodies, n_cavities, tol, label, split)
+
+
+def _containment(
+    mesh: trimesh.Trimesh, labels: np.ndarray, n_shells: int, shell_volume: np.ndarray
+) -> dict:
+    """Which shells each shell lies wholly inside: ``{shell: [containing shells]}``.
+
+    A shell's region is inside another's when its bounding box is, and the winding numbers
+    with respect to the other of up to :data:`PROBES_PER_SHELL` points just inside the
+    shell (face centres moved a thousandth of its size inwards) are all about one. A shell
+    that touches another from outside, or passes through it, is not inside it; one that
+    fills another's cavity exactly is.
+    """
+    triangles = mesh.triangles
+    lo = np.full((n_shells, 3), np.inf)
+    hi = np.full((n_shells, 3), -np.inf)
+    corner_shell = np.repeat(labels, 3)
+    np.minimum.at(lo, corner_shell, triangles.reshape(-1, 3))
+    np.maximum.at(hi, corner_shell, triangles.reshape(-1, 3))
+    order = np.argsort(labels, kind="stable")
+    starts = np.searchsorted(labels[order], np.arange(n_shells + 1))
+    normals = np.asarray(mesh.face_normals)
+    centres = triangles.mean(axis=1)
+    probes = []
+    for j in range(n_shells):
+        faces = order[starts[j] : starts[j + 1]]
+        faces = faces[np.round(np.linspace(0, len(faces) - 1, PROBES_PER_SHELL)).astype(int)]
+        inward = -np.sign(shell_volume[j]) * normals[faces]
+        step = 1e-3 * float(np.linalg.norm(hi[j] - lo[j]))
+        probes.append(centres[faces] + step * inward)
+    inside = {}
+    for j in range(n_shells):
+        within = np.all((lo >= lo[j]) & (hi <= hi[j]), axis=1)
+        within[j] = False
+        candidates = np.flatnonzero(within)
+        if len(candidates) == 0:
+            continue
+        shell_triangles = triangles[order[starts[j] : starts[j + 1]]]
+        for i in candidates:
+            winding = np.abs(winding_numbers(probes[i], shell_triangles))
+            if winding.min() > 0.5:
+                inside.setdefault(int(i), []).append(j)
+    return inside
+
+
+def _body_manifold(vertices: np.ndarray, faces: np.ndarray):
+    """Return a manifold3d solid of one body's faces (None when manifold3d refuses it)."""
+    import manifold3d
+
+    used, local = np.unique(faces, return_inverse=True)
+    try:
+        solid = manifold3d.Manifold(
+            manifold3d.Mesh64(
+                vert_properties=np.ascontiguousarray(vertices[used], dtype=np.float64),
+                tri_verts=np.ascontiguousarray(local.reshape(-1, 3), dtype=np.uint64),
+            )
+        )
+    except Exception:  # manifold3d raises on malformed input: that body is refused below
+        return None
+    if solid.status() != manifold3d.Error.NoError or solid.is_empty():
+        return None
+    return solid
+
+
+def _join_bodies(mesh, labels, body, bodies, n_cavities, tol, label, split) -> list:
+    """Join bodies within ``tol`` of each other into one rigid part each (their union)."""
+    import manifold3d
+
+    vertices = np.asarray(mesh.vertices, dtype=float)
+    faces = np.asarray(mesh.faces)
+    face_body = body[labels]
+    solids, boxes, first_face = [], [], []
+    for b in bodies:
+        mine = faces[face_body == b]
+        solid = _body_manifold(vertices, mine)
+        if solid is None:
+            raise PartError(
+                "no_volume",
+                f"one of the {len(bodies)} bodies is not a closed manifold solid that can be "
+                "joined to the others",
+                label,
+            )
+        solids.append(solid)
+        corners = vertices[np.unique(mine)]
+        boxes.append((corners.min(axis=0), corners.max(axis=0)))
+        first_face.append(int(np.flatnonzero(face_body == b)[0]))
+    n = len(bodies)
+    lo = np.array([box[0] for box in boxes])
+    hi = np.array([box[1] for box in boxes])
+    links = []
+    for i in range(n):
+        for j in range(i + 1, n):
+            if np.any(lo[i] > hi[j] + tol) or np.any(lo[j] > hi[i] + tol):
+                continue
+            if solids[i].min_gap(solids[j], 2 * tol + 1e-9) <= tol:
+                links.append((i, j))
+    links = np.array(links, dtype=np.int64).reshape(-1, 2)
+    graph = coo_matrix((np.ones(len(links)), (links[:, 0], links[:, 1])), shape=(n, n))
+    n_groups, group = connected_components(graph, directed=False)
+    # groups in the order of their first face in the file
+    first = np.full(n_groups, np.iinfo(np.int64).max)
+    np.minimum.at(first, group, np.array(first_face))
+    rank = np.argsort(np.argsort(first))
+    group = rank[group]
+    if n_groups > 1 and not split:
+        gap = _smallest_gap(solids, group, lo, hi)
+        raise PartError(
+            "several_bodies",
+            f"the mesh holds {n_groups} separate bodies"
+            + (f" (and {n_cavities} internal cavities)" if n_cavities else "")
+            + f", the nearest two {gap:.3g} mm apart (more than the {tol:g} mm within which "
+            "shells are one part); plan each body as its own part with --split "
+            "(load_parts, split=True)",
+            label,
+        )
+    out = []
+    for g in range(n_groups):
+        members = np.flatnonzero(group == g)
+        if len(members) == 1:
+            mine = face_body == bodies[members[0]]
+            part = trimesh.Trimesh(vertices, faces[mine], process=False, validate=False)
+            part.remove_unreferenced_vertices()
+            notes = []
+            cavities = len(np.unique(labels[mine])) - 1
+            if cavities:
+                notes.append(f"kept {cavities} internal cavities as part of the body")
+            out.append((part, notes))
+            continue
+        union = manifold3d.Manifold.batch_boolean(
+            [solids[k] for k in members], manifold3d.OpType.Add
+        )
+        joined = _from_manifold(union)
+        if joined is None:
+            raise PartError(
+                "no_volume",
+                f"the union of {len(members)} touching shells is not a closed solid",
+                label,
+            )
+        overlap = sum(solids[k].volume() for k in members) - union.volume()
+        shells = int(sum(len(np.unique(labels[face_body == bodies[k]])) for k in members))
+        notes = [
+            f"joined {shells} shells that touch, overlap or nest (within {tol:g} mm) into one "
+            f"rigid part, their union ({max(overlap, 0.0):.3g} mm^3 of overlap counted once)"
+        ]
+        out.append((joined, notes))
+    return out
+
+
+def _from_manifold(solid):
+    """Return a trimesh of a manifold3d solid (None when it is not a closed solid)."""
+    out = solid.to_mesh64()
+    vertices = np.asarray(out.vert_properties, dtype=float)[:, :3]
+    faces = np.asarray(out.tri_verts, dtype=np.int64).reshape(-1, 3)
+    if len(faces) == 0:
+        return None
+    mesh = trimesh.Trimesh(vertices, faces, process=False, validate=False)
+    if not mesh.is_watertight:
+        mesh.merge_vertices()
+    if not (mesh.is_watertight and mesh.is_winding_consistent and mesh.volume > 0):
+        return None
     return mesh
+
+
+def _smallest_gap(solids, group, lo, hi) -> float:
+    """Distance between the nearest two groups of bodies, mm."""
+    n = len(solids)
+    pairs = []
+    for i in range(n):
+        for j in range(i + 1, n):
+            if group[i] != group[j]:
+                apart = np.maximum(0.0, np.maximum(lo[i] - hi[j], lo[j] - hi[i]))
+                pairs.append((float(np.linalg.norm(apart)), i, j))
+    pairs.sort()
+    best = np.inf
+    for bound, i, j in pairs[:8]:
+        if bound >= best:
+            break
+        search = max(2 * bound, 1.0) + float(np.linalg.norm(hi[i] - lo[i]))
+        best = min(best, solids[i].min_gap(solids[j], search))
+    return float(best)
 
 
 # -- units --------------------------------------------------------------------------------
