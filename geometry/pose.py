@@ -12,16 +12,22 @@ with ``d`` the distance from the centre of mass's projection to the nearest poly
 (negative when the projection falls outside: the part topples) and ``h`` the height of the
 centre of mass above the face.
 
-**Interference contour.** Paper 4.2 keeps only planar contact situations and drops faces the
-part's interference contour forbids it to rest on (a part touching the table with a rim or an
-edge only). Here the contour of a support face is the part's own surface lying in the table
-plane: mesh faces whose normal is within :data:`CONTACT_ANGLE_DEG` of the support normal and
-whose vertices are within the length tolerance of the plane. A face is allowed when that
-planar contact covers at least :data:`MIN_CONTACT_FRACTION` of the support polygon; when
-only edges or points touch (a mushroom's cap rim and stem rim spanning a cone-shaped hull
-facet, a thin rim around a tray's side) it is dropped with reason ``"edge_contact"``. Faces
-whose tilt angle is not positive are dropped as ``"unstable"``. A hull facet cannot make the
-part penetrate the table: its plane supports the whole mesh.
+**Support.** A part rests on a hull facet whatever of it touches the table there: a face, a
+foot ring (a mug), feet or edges. The facet is a stable support when the centre of mass
+projects inside it with a margin of :data:`STABLE_MARGIN_REL` of the part's size (reason
+``"unstable"`` otherwise); every stable facet is a **stable pose**, and the most stable, the
+one with the largest tilt angle, is the default (paper 4.2). A hull facet cannot make the part
+penetrate the table: its plane supports the whole mesh. The part's own surface lying in the
+table plane (mesh faces whose normal is within :data:`CONTACT_ANGLE_DEG` of the support normal
+and whose vertices are within the length tolerance of the plane) is reported as the contact
+area; a ring or feet have none, and that no longer bars the pose.
+
+**Probability.** Each pose carries the quasi-static probability that the part, dropped in a
+uniformly random orientation, comes to rest in it (Goldberg et al., as trimesh's
+``compute_stable_poses`` with an exact centre of mass): every hull triangle is hit first with
+the probability of the solid angle it subtends from the centre of mass, and one whose
+centre-of-mass projection falls outside it topples across the edge towards that projection,
+until a triangle holds it. The triangles of a facet add up.
 
 The **resting frame**: table plane z = 0, +z up away from the table, the part at z >= 0, the
 origin below the centre of mass. Of the rotations that take the support normal to -z the
@@ -34,6 +40,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import breadth_first_order
 from scipy.spatial import ConvexHull, QhullError, cKDTree
 
 from .mesh import Part, PartError
@@ -43,9 +51,13 @@ __all__ = [
     "HULL_ANGLE_DEG",
     "CONTACT_ANGLE_DEG",
     "MIN_CONTACT_FRACTION",
+    "STABLE_MARGIN_REL",
     "SupportFace",
     "Pose",
     "stable_pose",
+    "stable_poses",
+    "pick_pose",
+    "rest_probabilities",
     "pose_from_matrix",
     "rotation_to_table",
 ]
@@ -57,7 +69,13 @@ CONTACT_ANGLE_DEG = 1.0
 """A mesh face lies flat on the table when its normal is within this of the support normal."""
 
 MIN_CONTACT_FRACTION = 0.01
-"""Planar contact needed, as a fraction of the support polygon's area."""
+"""A given pose with less planar contact than this fraction of its support polygon is
+reported as resting on edges or points (a note, not a refusal)."""
+
+STABLE_MARGIN_REL = 1e-3
+"""A support is stable when the centre of mass projects inside it by at least this fraction
+of the part's bounding-box diagonal (0.1 mm on a 100 mm part): a projection on or next to
+an edge, within rounding, does not count."""
 
 MAX_CANDIDATES = 200
 """Support faces listed in :attr:`Pose.candidates`, those with the largest tilt angles."""
@@ -85,8 +103,15 @@ class SupportFace:
     height : float
         Height of the centre of mass above the face, mm.
     allowed : bool
+        A stable pose.
     reason : str
-        ``""`` when allowed, else ``"unstable"`` or ``"edge_contact"``.
+        ``""`` when allowed, else ``"unstable"``, or ``"merged"`` for a facet of a rough face
+        whose pose another facet of it stands for.
+    probability : float
+        Quasi-static probability of coming to rest on this face (see the module docstring).
+    margin : float
+        Distance of the centre of mass's projection inside the polygon's nearest edge, mm
+        (negative outside).
     """
 
     normal: np.ndarray
@@ -96,6 +121,8 @@ class SupportFace:
     height: float
     allowed: bool
     reason: str = ""
+    probability: float = 0.0
+    margin: float = 0.0
 
 
 @dataclass(frozen=True, eq=False, slots=True)
@@ -117,6 +144,10 @@ class Pose:
         :data:`MAX_CANDIDATES` of them (for a given pose: the one face it rests on).
     warnings : tuple of str
         Doubts about a given pose (unstable, resting on an edge).
+    probability : float
+        Quasi-static probability of the pose (NaN for a given pose).
+    index : int
+        Its place among the part's stable poses, 0 the most stable (-1 for a given pose).
     """
 
     part_to_rest: np.ndarray
@@ -125,6 +156,8 @@ class Pose:
     given: bool
     candidates: tuple = ()
     warnings: tuple = ()
+    probability: float = float("nan")
+    index: int = -1
 
     def __post_init__(self):
         for name, shape in (("part_to_rest", (4, 4)), ("support_normal", (3,))):
@@ -167,26 +200,137 @@ def rotation_to_table(normal: np.ndarray) -> np.ndarray:
     return np.eye(3) + skew + skew @ skew * ((1 - cosine) / sine**2)
 
 
-def stable_pose(part: Part, *, min_contact_fraction: float = MIN_CONTACT_FRACTION) -> Pose:
+def stable_pose(part: Part, *, min_contact_fraction: float | None = None) -> Pose:
     """Choose the resting pose with the largest tilt angle (paper 4.2).
 
     Parameters
     ----------
     part : Part
-    min_contact_fraction : float
-        Planar contact needed on a support face, as a fraction of its area.
+    min_contact_fraction : float, optional
+        Ignored (kept for callers of the planar-contact rule it once set).
 
     Returns
     -------
     Pose
-        With every candidate face, its tilt angle and whether it is allowed.
+        The most stable of :func:`stable_poses`, with every candidate face, its tilt angle,
+        probability and whether it is stable.
 
     Raises
     ------
     PartError
-        ``reason="no_stable_pose"`` when no support face is allowed; give the pose with
+        ``reason="no_stable_pose"`` when no support face is stable; give the pose with
         :func:`pose_from_matrix` instead.
     """
+    return stable_poses(part)[0]
+
+
+def stable_poses(part: Part, *, limit: int = MAX_CANDIDATES) -> tuple:
+    """Return every stable resting pose of a part, the most stable first.
+
+    Parameters
+    ----------
+    part : Part
+    limit : int
+        At most this many poses.
+
+    Returns
+    -------
+    tuple of Pose
+        Ordered by tilt angle (ties: larger support, then the normal nearest -z, -y, -x in
+        the file frame); ``Pose.index`` is the place in this order and ``Pose.probability``
+        its quasi-static probability. Every pose shares the same ``candidates``.
+
+    Raises
+    ------
+    PartError
+        ``reason="no_stable_pose"`` when no support face is stable.
+    """
+    faces = _support_faces(part)
+    normals, areas, tilt, heights, allowed = (
+        faces["normals"],
+        faces["areas"],
+        faces["tilt"],
+        faces["heights"],
+        faces["allowed"],
+    )
+    order = np.lexsort((normals[:, 0], normals[:, 1], normals[:, 2], -areas, -tilt))
+    reasons = faces["reasons"]
+    candidates = tuple(
+        SupportFace(
+            normal=normals[i],
+            area=float(areas[i]),
+            tilt_angle_deg=float(tilt[i]),
+            contact_area=float(faces["contact"][i]),
+            height=float(heights[i]),
+            allowed=bool(allowed[i]),
+            reason=str(reasons[i]),
+            probability=float(faces["probability"][i]),
+            margin=float(faces["distance"][i]),
+        )
+        for i in order[:MAX_CANDIDATES]
+    )
+    if not allowed.any():
+        best = order[0]
+        raise PartError(
+            "no_stable_pose",
+            f"no face of the convex hull is a stable support: the centre of mass projects "
+            f"inside none of them by {faces['margin']:.2g} mm (best tilt angle "
+            f"{tilt[best]:.1f} deg); give the pose explicitly",
+            part.name,
+        )
+    remaining = np.flatnonzero(allowed)
+    poses = []
+    com = part.center_of_mass
+    while len(remaining) and len(poses) < limit:
+        chosen = _choose(remaining, tilt, areas, normals)
+        remaining = remaining[remaining != chosen]
+        rotation = rotation_to_table(normals[chosen])
+        poses.append(
+            Pose(
+                part_to_rest=_rest_transform(rotation, com, heights[chosen]),
+                support_normal=normals[chosen],
+                tilt_angle_deg=float(tilt[chosen]),
+                given=False,
+                candidates=candidates,
+                probability=float(faces["probability"][chosen]),
+                index=len(poses),
+            )
+        )
+    return tuple(poses)
+
+
+def pick_pose(part: Part, index: int, poses: tuple | None = None) -> Pose:
+    """Return stable pose number ``index`` of a part (0: the most stable).
+
+    Parameters
+    ----------
+    part : Part
+    index : int
+    poses : tuple of Pose, optional
+        The part's :func:`stable_poses`, if already computed.
+
+    Raises
+    ------
+    PartError
+        ``reason="bad_pose"`` when the part has no pose of that number,
+        ``"no_stable_pose"`` when it has none at all.
+    """
+    poses = stable_poses(part) if poses is None else poses
+    if isinstance(index, bool) or not isinstance(index, (int, np.integer)):
+        raise PartError("bad_pose", f"a pose number is an integer, got {index!r}", part.name)
+    if not 0 <= index < len(poses):
+        raise PartError(
+            "bad_pose",
+            f"there is no pose {index}: the part has {len(poses)} stable "
+            f"pose{'s' if len(poses) != 1 else ''}, numbered 0 to {len(poses) - 1} "
+            "(0 the most stable)",
+            part.name,
+        )
+    return poses[int(index)]
+
+
+def _support_faces(part: Part) -> dict:
+    """Hull facets of a part with their tilt angles, contact, probabilities and stability."""
     mesh = part.mesh
     hull = mesh.convex_hull
     com = part.center_of_mass
@@ -206,40 +350,197 @@ def stable_pose(part: Part, *, min_contact_fraction: float = MIN_CONTACT_FRACTIO
     distance = _edge_distance(hull, labels, normals, com - heights[:, None] * normals)
     tilt = np.degrees(np.arctan2(distance, heights))
     contact = _planar_contact(mesh, normals, offsets, tol)
-    stable = tilt > 0
-    flat = contact >= min_contact_fraction * areas
-    allowed = stable & flat
-    reasons = np.where(~stable, "unstable", np.where(~flat, "edge_contact", ""))
-    order = np.lexsort((normals[:, 0], normals[:, 1], normals[:, 2], -areas, -tilt))
-    candidates = tuple(
-        SupportFace(
-            normal=normals[i],
-            area=float(areas[i]),
-            tilt_angle_deg=float(tilt[i]),
-            contact_area=float(contact[i]),
-            height=float(heights[i]),
-            allowed=bool(allowed[i]),
-            reason=str(reasons[i]),
-        )
-        for i in order[:MAX_CANDIDATES]
+    margin = max(STABLE_MARGIN_REL * float(np.linalg.norm(mesh.extents)), tol)
+    probability = np.bincount(labels, weights=rest_probabilities(hull, com), minlength=n_facets)
+    allowed = (tilt > 0) & (distance >= margin)
+    reasons = np.where(allowed, "", "unstable").astype(object)
+    _rocking(hull, labels, normals, com, heights, distance, tilt, probability, allowed, reasons)
+    return {
+        "normals": normals,
+        "areas": areas,
+        "heights": heights,
+        "distance": distance,
+        "tilt": tilt,
+        "contact": contact,
+        "probability": probability,
+        "allowed": allowed,
+        "reasons": reasons,
+        "margin": margin,
+    }
+
+
+ROCK_DEG = 5.0
+"""Hull facets within this angle of a stable facet, connected to it, are the rough face it
+belongs to (a scanned or cast face: many facets a few degrees apart)."""
+
+ROCK_FACTOR = 3.0
+"""A rough face counts as one support when tipping off it takes this many times more than
+the part rocks on it (a curved face, a cylinder lying on its side, rolls instead)."""
+
+
+def _rocking(hull, labels, normals, com, heights, distance, tilt, probability, allowed, reasons):
+    """Merge the stable facets of a rough face into one pose with the face's tilt angle.
+
+    A noisy bottom's hull is many facets a few degrees apart; the part rests on whichever
+    holds the centre of mass and rocks onto its neighbours, but it topples off only past the
+    rough face's outline. Each stable facet's rough face is the connected set of facets
+    within :data:`ROCK_DEG` of it; when the tilt angle over the face's outline exceeds
+    :data:`ROCK_FACTOR` times the rocking angle (the largest angle between the facet and the
+    face's facets), the facet gets that tilt angle and the face's whole probability, and the
+    other stable facets of the face are merged into it (reason ``"merged"``). Arrays are
+    changed in place.
+    """
+    stable = np.flatnonzero(allowed)
+    n_facets = len(normals)
+    pairs = labels[np.asarray(hull.face_adjacency)]
+    pairs = pairs[pairs[:, 0] != pairs[:, 1]]
+    if len(stable) == 0 or len(pairs) == 0:
+        return
+    graph = coo_matrix(
+        (np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n_facets, n_facets)
+    ).tocsr()
+    graph = graph + graph.T
+    cos_rock = np.cos(np.radians(ROCK_DEG))
+    corners = np.asarray(hull.vertices)[np.asarray(hull.faces)]
+    faces_of = np.argsort(labels, kind="stable")
+    starts = np.searchsorted(labels[faces_of], np.arange(n_facets + 1))
+    found = []
+    for s in stable:
+        close = np.flatnonzero(normals @ normals[s] >= cos_rock)
+        if len(close) < 2:
+            continue
+        local = int(np.searchsorted(close, s))
+        members = close[
+            breadth_first_order(
+                graph[close][:, close], local, directed=False, return_predecessors=False
+            )
+        ]
+        if len(members) < 2:
+            continue
+        cosines = np.clip(normals[members] @ normals[s], -1.0, 1.0)
+        spread = float(np.degrees(np.arccos(cosines.min())))
+        faces = np.concatenate([faces_of[starts[m] : starts[m + 1]] for m in members])
+        basis = _plane_basis(normals[s])
+        flat = corners[faces].reshape(-1, 3) @ basis.T
+        try:
+            outline = ConvexHull(flat)
+        except (QhullError, ValueError):
+            continue
+        foot = com @ basis.T
+        inside = float(-(outline.equations[:, :2] @ foot + outline.equations[:, 2]).max())
+        rough_tilt = float(np.degrees(np.arctan2(inside, heights[s])))
+        if rough_tilt > ROCK_FACTOR * spread and rough_tilt > tilt[s]:
+            found.append((s, set(members.tolist()), rough_tilt, inside))
+    # stable facets whose rough faces overlap are one pose: the likeliest stands for it
+    found.sort(key=lambda item: (-probability[item[0]], item[0]))
+    taken = set()
+    for s, members, rough_tilt, inside in found:
+        if s in taken:
+            continue
+        group = set(members)
+        for other, other_members, _, _ in found:
+            if other != s and other not in taken and other_members & group:
+                group |= other_members
+        for other in group - {s}:
+            if allowed[other]:
+                allowed[other] = False
+                reasons[other] = "merged"
+        rest = sorted(group - {s})
+        probability[s] += float(probability[rest].sum())
+        probability[rest] = 0.0
+        tilt[s] = rough_tilt
+        distance[s] = inside
+        taken |= group
+
+
+def _plane_basis(normal: np.ndarray) -> np.ndarray:
+    """Two unit vectors (2, 3) spanning the plane perpendicular to ``normal``."""
+    other = np.eye(3)[np.argmin(np.abs(normal))]
+    first = np.cross(normal, other)
+    first /= np.linalg.norm(first)
+    return np.stack([first, np.cross(normal, first)])
+
+
+def rest_probabilities(hull, center_of_mass) -> np.ndarray:
+    """Quasi-static probability of coming to rest on each triangle of a convex hull.
+
+    Parameters
+    ----------
+    hull : trimesh.Trimesh
+        A convex, outward-wound hull.
+    center_of_mass : (3,) float
+        Inside the hull, mm.
+
+    Returns
+    -------
+    (t,) float
+        Zero for triangles the part topples off; the sum is 1 (less if toppling loops).
+
+    Notes
+    -----
+    The model of trimesh's ``compute_stable_poses`` (one sample at the exact centre of
+    mass), vectorised over the hull: trimesh walks the toppling graph in Python with
+    networkx, 0.36 s for a hull of 1,900 triangles, too slow for a 50k-face scan.
+    """
+    triangles = np.asarray(hull.triangles)
+    normals = np.asarray(hull.face_normals)
+    com = np.asarray(center_of_mass, float)
+    n = len(triangles)
+    if n == 0:
+        return np.zeros(0)
+    # first hit: the solid angle each triangle subtends from the centre of mass
+    a, b, c = (triangles[:, k] - com for k in range(3))
+    la, lb, lc = (np.linalg.norm(x, axis=1) for x in (a, b, c))
+    det = np.einsum("ij,ij->i", a, np.cross(b, c))
+    div = (
+        la * lb * lc
+        + np.einsum("ij,ij->i", a, b) * lc
+        + np.einsum("ij,ij->i", a, c) * lb
+        + np.einsum("ij,ij->i", b, c) * la
     )
-    if not allowed.any():
-        best = order[0]
-        raise PartError(
-            "no_stable_pose",
-            f"no face of the convex hull is a stable planar support (best tilt angle "
-            f"{tilt[best]:.1f} deg, {reasons[best]}); give the pose explicitly",
-            part.name,
+    first_hit = np.abs(2.0 * np.arctan2(det, div)) / (4.0 * np.pi)
+    # toppling: across the edge whose wedge from the centroid holds the projection
+    depth = np.einsum("ij,ij->i", com - triangles[:, 0], normals)
+    projection = com - depth[:, None] * normals
+    centroid = triangles.mean(axis=1)
+    q = projection - centroid
+    edge_of = np.zeros(n, dtype=np.int64)
+    inside = np.ones(n, bool)
+    for k in range(3):
+        start = triangles[:, k] - centroid
+        end = triangles[:, (k + 1) % 3] - centroid
+        # outside the triangle beyond edge k: on the far side of the edge's line
+        edge = end - start
+        beyond = np.einsum("ij,ij->i", np.cross(edge, projection - triangles[:, k]), normals) < 0
+        inside &= ~beyond
+        wedge = (np.einsum("ij,ij->i", np.cross(start, q), normals) >= 0) & (
+            np.einsum("ij,ij->i", np.cross(q, end), normals) >= 0
         )
-    chosen = _choose(np.flatnonzero(allowed), tilt, areas, normals)
-    rotation = rotation_to_table(normals[chosen])
-    return Pose(
-        part_to_rest=_rest_transform(rotation, com, heights[chosen]),
-        support_normal=normals[chosen],
-        tilt_angle_deg=float(tilt[chosen]),
-        given=False,
-        candidates=candidates,
-    )
+        edge_of = np.where(wedge, k, edge_of)
+    neighbour = _edge_neighbours(hull)
+    successor = np.where(inside, np.arange(n), neighbour[np.arange(n), edge_of])
+    successor = np.where(successor < 0, np.arange(n), successor)
+    for _ in range(int(np.ceil(np.log2(max(n, 2)))) + 2):
+        successor = successor[successor]
+    rests = inside[successor]
+    return np.bincount(successor[rests], weights=first_hit[rests], minlength=n)
+
+
+def _edge_neighbours(hull) -> np.ndarray:
+    """Triangle (t, 3) across edge k (corner k to k + 1) of each hull triangle; -1 if none."""
+    faces = np.asarray(hull.faces)
+    n = len(faces)
+    edges = np.stack([faces, np.roll(faces, -1, axis=1)], axis=2).reshape(-1, 2)
+    key = np.sort(edges, axis=1)
+    _, inverse = np.unique(key, axis=0, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    order = np.argsort(inverse, kind="stable")
+    pair = inverse[order][1:] == inverse[order][:-1]
+    neighbour = np.full(3 * n, -1, dtype=np.int64)
+    left, right = order[:-1][pair], order[1:][pair]
+    neighbour[left] = right // 3
+    neighbour[right] = left // 3
+    return neighbour.reshape(n, 3)
 
 
 def _choose(allowed, tilt, areas, normals) -> int:
@@ -360,8 +661,6 @@ def pose_from_matrix(part: Part, matrix) -> Pose:
             f"the centre of mass is outside the support polygon (tilt {tilt:.1f} deg): "
             "the part would topple"
         )
-    if area and contact < MIN_CONTACT_FRACTION * area:
-        warnings.append("only edges or points of the part touch the table")
     face = SupportFace(
         normal=support_normal,
         area=area,
@@ -369,7 +668,8 @@ def pose_from_matrix(part: Part, matrix) -> Pose:
         contact_area=contact,
         height=height,
         allowed=not warnings,
-        reason="" if not warnings else ("unstable" if area and tilt <= 0 else "edge_contact"),
+        reason="" if not warnings else "unstable",
+        margin=float(distance),
     )
     return Pose(
         part_to_rest=transform,

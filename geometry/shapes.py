@@ -191,7 +191,7 @@ def mug(
     radius: float = 40.0,
     height: float = 95.0,
     wall: float = 4.0,
-    ring_radius: float = 30.0,
+    ring_radius: float = 34.0,
     handle: bool = True,
     noise: float = 0.0,
     seed: int = 0,
