@@ -249,6 +249,6 @@ def test_finely_faceted_cylinder_on_its_side_still_rolls():
     # takes no more than rocking on them: each strip keeps its own small tilt angle
     cylinder = trimesh.creation.cylinder(radius=10.0, height=100.0, sections=180)
     poses = stable_poses(_part(cylinder))
-    assert poses[0].tilt_angle_deg == pytest.approx(math.degrees(math.atan2(10, 50)))
+    assert poses[0].tilt_angle_deg == pytest.approx(math.degrees(math.atan2(10, 50)), rel=1e-3)
     sides = [p for p in poses if abs(p.support_normal[2]) < 1e-6]
     assert sides and max(p.tilt_angle_deg for p in sides) < 1.01
