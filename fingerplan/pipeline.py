@@ -16,9 +16,9 @@ import numpy as np
 
 from fingerplan.geometry.grasps import Grasp, clip_at, find_grasps, rank_grasps
 from fingerplan.geometry.kinematics import Chains
-from fingerplan.geometry.mesh import PartError, load_part
+from fingerplan.geometry.mesh import PartError, load_part, load_parts
 from fingerplan.geometry.placement import PLACEMENT_RULES, GraspFrame, Placement, place_part
-from fingerplan.geometry.pose import Pose, pose_from_matrix, stable_pose
+from fingerplan.geometry.pose import Pose, pick_pose, pose_from_matrix, stable_pose
 from fingerplan.model import FingerplanError, Gripper, InputError, Settings
 from fingerplan.model.utility import CRITERIA, ScoreRanges
 from fingerplan.quality import GraspQuality, grasp_quality
@@ -57,6 +57,11 @@ class PartTask:
     error : str
         Why the part could not even be read (it then fails in its stage, and the family
         goes on without it).
+    pose_index : int or None
+        Which of the part's stable poses to rest it in (0: the most stable, the default).
+    body : int or None
+        For a file of several separate bodies: which one this part is (the order of
+        :func:`~fingerplan.geometry.mesh.load_parts`); None loads the file as one part.
     """
 
     name: str
@@ -65,6 +70,8 @@ class PartTask:
     source: str = ""
     pose: np.ndarray | None = None
     error: str = ""
+    pose_index: int | None = None
+    body: int | None = None
 
 
 @dataclass(frozen=True, eq=False, slots=True)
@@ -210,8 +217,7 @@ def grasp_stage(
     if task.error:
         return _failed(task, "unreadable", task.error)
     try:
-        part = load_part(
-            task.data,
+        options = dict(
             name=task.name,
             units=settings.units,
             density=settings.density,
@@ -219,6 +225,15 @@ def grasp_stage(
             max_faces=settings.max_faces,
             max_load_faces=settings.max_load_faces,
         )
+        if task.body is None:
+            part = load_part(task.data, **options)
+        else:
+            bodies = load_parts(task.data, **options)
+            if not 0 <= task.body < len(bodies):
+                raise PartError(
+                    "bad_setting", f"there is no body {task.body}: the file holds {len(bodies)}"
+                )
+            part = bodies[task.body]
     except PartError as error:
         return _failed(task, error.reason, error.message)
     except FingerplanError as error:
@@ -226,7 +241,12 @@ def grasp_stage(
     seconds["load"] = time.perf_counter() - t0
     t1 = time.perf_counter()
     try:
-        pose = stable_pose(part) if task.pose is None else pose_from_matrix(part, task.pose)
+        if task.pose is not None:
+            pose = pose_from_matrix(part, task.pose)
+        elif task.pose_index is not None:
+            pose = pick_pose(part, task.pose_index)
+        else:
+            pose = stable_pose(part)
     except PartError as error:
         return _failed(task, error.reason, error.message, warnings=part.warnings)
     seconds["pose"] = time.perf_counter() - t1
@@ -243,23 +263,36 @@ def grasp_stage(
         faces=faces,
     )
     t2 = time.perf_counter()
-    search = find_grasps(
-        part,
-        pose,
-        pad_size,
+    options = dict(
         min_width=max(0.0, widths[0]),
         max_width=widths[1],
         min_pad_bottom=settings.table_clearance,
+        contact_tolerance=settings.contact_tolerance,
+        grip=settings.grip,
     )
+    search = find_grasps(part, pose, pad_size, **options)
     seconds["grasps"] = time.perf_counter() - t2
-    t3 = time.perf_counter()
     com_rest = pose.to_rest(part.center_of_mass[None])[0]
-    held = []
-    for grasp in search.grasps:
-        quality = grasp_quality(grasp, com_rest, part.max_radius, part.mass, gripper, settings)
-        if quality.holds:
-            held.append((grasp, quality))
-    seconds["quality"] = time.perf_counter() - t3
+
+    def holding(grasps):
+        t = time.perf_counter()
+        out = []
+        for grasp in grasps:
+            quality = grasp_quality(grasp, com_rest, part.max_radius, part.mass, gripper, settings)
+            if quality.holds:
+                out.append((grasp, quality))
+        seconds["quality"] = seconds.get("quality", 0.0) + time.perf_counter() - t
+        return out
+
+    held = holding(search.grasps)
+    if not held and not search.settings["depth_search"]:
+        # the fast path's grasps all fail: let the pads find what they touch anywhere
+        t3 = time.perf_counter()
+        search = find_grasps(
+            part, pose, pad_size, surfaces=search.surfaces, contact="always", **options
+        )
+        seconds["grasps"] += time.perf_counter() - t3
+        held = holding([g for g in search.grasps if g.method == "depth"])
     counts = {"found": len(search.grasps), "hold": len(held), **search.dropped}
     if not held:
         if search.grasps:
@@ -270,6 +303,9 @@ def grasp_stage(
             code = "does_not_hold"
         else:
             reason, code = search.why(), "no_grasp"
+            if search.size_reason() is not None:
+                code, sentence = search.size_reason()
+                reason = f"{sentence} ({reason})"
             if widths[1] > 0 and np.min(part.extents) > widths[1]:
                 reason = f"the part is wider than the fingers open ({widths[1]:.0f} mm): " + reason
                 code = "too_wide"
@@ -361,6 +397,7 @@ def variant_frame(grasps: PartGrasps, variant: GraspVariant) -> GraspFrame:
         g.width,
         grasps.center_of_mass_rest,
         grasps.mass,
+        g.inside,
     )
 
 
@@ -429,6 +466,7 @@ def candidate_stage(
             ranked.grasp.width,
             com,
             grasps.mass,
+            ranked.grasp.inside,
         )
         placed = _place(chains, first, gripper, settings)
         reason = placed.reason.copy()

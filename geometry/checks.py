@@ -3,6 +3,11 @@
 Each rule has a reason code. :func:`check_chains` returns, per chain, the first rule it
 breaks in :data:`RULES` order (cheap rules first, so expensive ones run only on the few
 survivors), or, with ``all_rules=True``, a bit mask of every rule it breaks.
+
+**Inside grips** (paper 4.4.2, inner grasps): with ``grip="inside"`` the right pad must face
++x, away from the other finger, so the pads press outwards into a bore or between inner walls
+as the jaws open; the gripping space rule (no module between the pads) then does not apply,
+since the part is not between the pads. ``grip="both"`` accepts either.
 """
 
 from __future__ import annotations
@@ -15,7 +20,7 @@ from fingerplan.model import Gripper
 
 from .kinematics import Chains, boxes_overlap, finger_boxes, mirror_x
 
-__all__ = ["RULES", "RULE_TEXT", "CheckResult", "check_chains", "VALID"]
+__all__ = ["RULES", "RULE_TEXT", "CheckResult", "check_chains", "facing_outwards", "VALID"]
 
 TOL = 1e-9
 
@@ -33,7 +38,8 @@ RULES = (
 """Reason codes, in the order they are tested."""
 
 RULE_TEXT = {
-    "pad_normal": "the right pad does not face -x (towards the other finger)",
+    "pad_normal": "the right pad does not face -x (towards the other finger), or +x for an "
+    "inside grip",
     "tip_direction": "the fingertip is mounted pointing -z (back towards the gripper)",
     "finger_length": "the pad centre is higher than the gripper's maximum finger length",
     "projection": "the pad's lever arm breaks the projection limit (eq. 12)",
@@ -80,8 +86,19 @@ class CheckResult:
         return [] if self.first[i] == VALID else [RULES[self.first[i] - 1]]
 
 
-def _pad_normal(ch: Chains, g: Gripper) -> np.ndarray:
-    return ~np.all(ch.pad_normal == np.array([-1, 0, 0]), axis=1)
+def _pad_normal(ch: Chains, g: Gripper, grip: str = "outside") -> np.ndarray:
+    inward = np.all(ch.pad_normal == np.array([-1, 0, 0]), axis=1)
+    outward = np.all(ch.pad_normal == np.array([1, 0, 0]), axis=1)
+    if grip == "inside":
+        return ~outward
+    if grip == "both":
+        return ~(inward | outward)
+    return ~inward
+
+
+def facing_outwards(chains: Chains) -> np.ndarray:
+    """Whether each chain's right pad faces +x: an inside-grip configuration, (N,) bool."""
+    return np.all(chains.pad_normal == np.array([1, 0, 0]), axis=1)
 
 
 def _tip_direction(ch: Chains, g: Gripper) -> np.ndarray:
@@ -119,6 +136,12 @@ def _self_overlap(ch: Chains, g: Gripper) -> np.ndarray:
 
 
 def _gripping_space(ch: Chains, g: Gripper) -> np.ndarray:
+    if np.any(facing_outwards(ch)):
+        out = np.zeros(len(ch), bool)
+        inward = np.flatnonzero(~facing_outwards(ch))
+        if len(inward):
+            out[inward] = _gripping_space(ch.subset(inward), g)
+        return out
     right = finger_boxes(ch, g.jaw_open_x)
     pad_x = ch.pad_center[:, 0] + g.jaw_open_x
     space = ch.pad_box.copy()
@@ -156,7 +179,9 @@ _CHECKS = {
 }
 
 
-def check_chains(chains: Chains, gripper: Gripper, all_rules: bool = False) -> CheckResult:
+def check_chains(
+    chains: Chains, gripper: Gripper, all_rules: bool = False, grip: str = "outside"
+) -> CheckResult:
     """Apply the object-independent rules to N right-finger chains.
 
     Parameters
@@ -167,6 +192,8 @@ def check_chains(chains: Chains, gripper: Gripper, all_rules: bool = False) -> C
     all_rules : bool
         Test every rule on every chain and return the full bit mask (slower); by default a
         chain stops at its first broken rule.
+    grip : {"outside", "inside", "both"}
+        Which way the pads must face (see the module docstring).
 
     Returns
     -------
@@ -176,15 +203,19 @@ def check_chains(chains: Chains, gripper: Gripper, all_rules: bool = False) -> C
     first = np.zeros(n, dtype=np.int8)
     broken = np.zeros(n, dtype=np.uint16) if all_rules else None
     alive = np.arange(n)
+    if grip not in ("outside", "inside", "both"):
+        raise ValueError(f"grip must be outside, inside or both, got {grip!r}")
+    checks = dict(_CHECKS)
+    checks["pad_normal"] = lambda ch, g: _pad_normal(ch, g, grip)
     for k, rule in enumerate(RULES):
         if all_rules:
-            fails = _CHECKS[rule](chains, gripper)
+            fails = checks[rule](chains, gripper)
             broken |= fails.astype(np.uint16) << np.uint16(k)
             first[(first == VALID) & fails] = k + 1
             continue
         if alive.size == 0:
             break
-        fails = _CHECKS[rule](chains.subset(alive) if alive.size < n else chains, gripper)
+        fails = checks[rule](chains.subset(alive) if alive.size < n else chains, gripper)
         first[alive[fails]] = k + 1
         alive = alive[~fails]
     return CheckResult(first, broken)

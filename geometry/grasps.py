@@ -47,9 +47,12 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 import shapely
+import trimesh
 from scipy.spatial import cKDTree
 from shapely.geometry import LineString, Point, box
 from shapely.ops import nearest_points
+
+from fingerplan.model.settings import GRIPS
 
 from .mesh import Part
 from .pose import Pose
@@ -62,6 +65,13 @@ __all__ = [
     "PARALLEL_TOL_DEG",
     "PAD_DEPTH",
     "HORIZONTAL_TOL_DEG",
+    "CONTACT_MODES",
+    "GRIPS",
+    "DEPTH_GRASPS_PER_AXIS",
+    "MAX_DEPTH_GRASPS",
+    "MIN_DEPTH_CONTACT_LENGTH",
+    "MAX_HULL_AXES",
+    "DEPTH_DIRECTIONS_DEG",
     "SOFT_CONTACT_RADIUS_MM",
     "DROP_REASONS",
     "Contacts",
@@ -126,7 +136,33 @@ DROP_REASONS = (
     "too_small_contact",
     "pad_obstructed",
     "no_opposite_side",
+    "no_contact",
+    "external",
 )
+
+CONTACT_MODES = ("auto", "always", "never")
+"""When the depth-map contact search runs: ``"auto"`` when the fast path finds no grasp,
+``"always"`` besides it, ``"never"``."""
+
+DEPTH_GRASPS_PER_AXIS = 2
+"""Pad windows kept per axis by the depth-map search (a pad apart)."""
+
+MIN_DEPTH_CONTACT_LENGTH = 3.0
+"""Shortest line contact the depth-map search accepts, mm: three raster cells."""
+
+SMALL_PART_MM = 12.0
+"""A part without grasps whose resting extents all stay below this (half the wbk pad) is
+reported as too small."""
+
+MAX_DEPTH_GRASPS = 24
+"""Depth-map grasps kept per part, those with the widest contact."""
+
+MAX_HULL_AXES = 8
+"""Axes the depth-map search takes from the convex hull's vertical facets: the normals of the
+largest (with their opposite sides), down to 5 % of the largest one's area."""
+
+DEPTH_DIRECTIONS_DEG = (0, 30, 60, 90, 120, 150)
+"""Axes the depth-map search always tries besides, about z from the resting frame's x."""
 
 EZ = np.array([0.0, 0.0, 1.0])
 
@@ -241,6 +277,13 @@ class Grasp:
         Area of each pad's contact polygon (0 for line and point contacts), mm^2.
     contact_length : (2,) float
         Length of each line contact (0 otherwise), mm.
+    method : {"region", "depth"}
+        How the grasp was found: from flat regions and fitted primitives (the fast path), or
+        from the part's depth maps over the pad window (:mod:`fingerplan.geometry.contact`);
+        a depth grasp's ``regions`` are the touched points (MultiPoint) of each side.
+    inside : bool
+        An inside grip: the pads face outwards, into walls facing each other across empty
+        space, and the jaws open to grip; ``normals`` then point along ``+axis`` on row 0.
     """
 
     points: np.ndarray
@@ -257,6 +300,8 @@ class Grasp:
     pad_size: np.ndarray
     contact_area: np.ndarray = field(default_factory=lambda: np.zeros(2))
     contact_length: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    method: str = "region"
+    inside: bool = False
 
     def __post_init__(self):
         for name in (
@@ -336,6 +381,8 @@ class GraspSearch:
     settings : dict
         The parameters of the search.
     seconds : float
+    extents : (3,) float
+        The resting part's extents along x, y and z (its height), mm.
     """
 
     grasps: tuple
@@ -347,6 +394,36 @@ class GraspSearch:
     n_curved: int
     settings: dict
     seconds: float
+    extents: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+    def size_reason(self) -> tuple | None:
+        """Return ``(code, sentence)`` when a part without grasps is too thin or too small.
+
+        Too thin: it stands lower above the table than the pads reach down plus the shortest
+        contact. Too small: every extent below :data:`SMALL_PART_MM`. None otherwise (and
+        whenever there are grasps).
+        """
+        if self.grasps:
+            return None
+        from .contact import PAD_EDGE_MARGIN
+
+        height = float(self.extents[2])
+        bottom = self.settings.get("min_pad_bottom") or 0.0
+        reach = bottom + PAD_EDGE_MARGIN
+        if height < reach + self.settings["min_contact_length"]:
+            return (
+                "too_thin",
+                f"too thin to pick up: it stands {height:.3g} mm high on the table, and the "
+                f"pads touch nothing lower than {reach:g} mm above it",
+            )
+        if float(np.max(self.extents)) < SMALL_PART_MM:
+            size = " x ".join(f"{e:.3g}" for e in self.extents)
+            return (
+                "too_small",
+                f"too small to grip: {size} mm as it rests, and no contact under the "
+                f"{self.settings['pad_size'][0]:g} mm pads is large enough to hold it",
+            )
+        return None
 
     def __len__(self) -> int:
         return len(self.grasps)
@@ -382,6 +459,9 @@ def find_grasps(
     min_pad_bottom: float | None = None,
     pad_depth: float = PAD_DEPTH,
     surfaces: Surfaces | None = None,
+    contact: str = "auto",
+    contact_tolerance: float = 0.1,
+    grip: str = "outside",
 ) -> GraspSearch:
     """Find the grasp candidates of a part resting in a pose.
 
@@ -406,10 +486,25 @@ def find_grasps(
         within this distance, over the pad, blocks the pad there.
     surfaces : Surfaces, optional
         The part's :func:`surface_regions`, to reuse them across poses.
+    contact : {"auto", "always", "never"}
+        When the depth-map contact search (:mod:`fingerplan.geometry.contact`) runs beside
+        the fast path of flat regions and fitted primitives: only when that finds no grasp,
+        always, or never.
+    contact_tolerance : float
+        A pad touches the part where the part's surface comes within this of its plane, mm
+        (the depth-map search).
+    grip : {"outside", "inside", "both"}
+        Outside grips (pads pressing inwards), inside grips (pads pressing outwards against
+        walls facing each other across empty space: flat wall pairs), or both.
 
     Returns
     -------
     GraspSearch
+
+    Raises
+    ------
+    ValueError
+        For an unknown ``contact`` or ``grip``, or a bad pad size.
     """
     start = time.perf_counter()
     surfaces = surface_regions(part) if surfaces is None else surfaces
@@ -421,17 +516,41 @@ def find_grasps(
     pad = np.array(pad_size, float).reshape(2)
     if np.any(pad <= 0):
         raise ValueError(f"pad_size must be positive, got {pad_size!r}")
+    if contact not in CONTACT_MODES:
+        raise ValueError(f"contact must be one of {', '.join(CONTACT_MODES)}, got {contact!r}")
+    if grip not in GRIPS:
+        raise ValueError(f"grip must be one of {', '.join(GRIPS)}, got {grip!r}")
+    if not (np.isfinite(contact_tolerance) and contact_tolerance >= 0):
+        raise ValueError(f"contact_tolerance must be >= 0 mm, got {contact_tolerance!r}")
     ctx = _Context(part, pose, pad, (min_width, max_width), min_contact_area, min_pad_bottom)
     ctx.depth = float(pad_depth)
     dropped = Counter({reason: 0 for reason in DROP_REASONS})
     grasps = []
-    _flat_grasps(ctx, surfaces, parallel_tol_deg, horizontal_tol_deg, grasps, dropped)
-    for surface in surfaces.curved:
-        outcome = _curved_grasp(ctx, surface, min_contact_length, horizontal_tol_deg)
-        if isinstance(outcome, Grasp):
-            grasps.append(outcome)
-        else:
-            dropped[outcome] += 1
+    outside = grip in ("outside", "both")
+    inside = grip in ("inside", "both")
+    _flat_grasps(
+        ctx, surfaces, parallel_tol_deg, horizontal_tol_deg, grasps, dropped, outside, inside
+    )
+    if outside:
+        for surface in surfaces.curved:
+            outcome = _curved_grasp(ctx, surface, min_contact_length, horizontal_tol_deg)
+            if isinstance(outcome, Grasp):
+                grasps.append(outcome)
+            else:
+                dropped[outcome] += 1
+    depth_ran = outside and (contact == "always" or (contact == "auto" and not grasps))
+    if depth_ran:
+        base = surfaces.n_regions + len(surfaces.curved)
+        found = _depth_grasps(
+            ctx,
+            part,
+            base,
+            float(contact_tolerance),
+            min_contact_length,
+            dropped,
+            horizontal_tol_deg,
+        )
+        grasps.extend(_new_only(found, grasps, ctx.tol))
     settings = {
         "pad_size": pad.tolist(),
         "min_width": float(min_width),
@@ -442,6 +561,10 @@ def find_grasps(
         "horizontal_tol_deg": float(horizontal_tol_deg),
         "min_pad_bottom": None if min_pad_bottom is None else float(min_pad_bottom),
         "pad_depth": float(pad_depth),
+        "contact": contact,
+        "contact_tolerance": float(contact_tolerance),
+        "grip": grip,
+        "depth_search": bool(depth_ran),
     }
     return GraspSearch(
         grasps=tuple(grasps),
@@ -453,6 +576,7 @@ def find_grasps(
         n_curved=len(surfaces.curved),
         settings=settings,
         seconds=time.perf_counter() - start,
+        extents=np.ptp(ctx.vertices, axis=0),
     )
 
 
@@ -478,6 +602,12 @@ class _Context:
         self.min_center_z = None if min_pad_bottom is None else min_pad_bottom + pad[1] / 2
         self.rotation = pose.rotation
         self.translation = pose.part_to_rest[:3, 3]
+        self._edges = mesh.edges_unique
+
+    @property
+    def edges(self) -> np.ndarray:
+        """Unique edges (e, 2) of the mesh."""
+        return np.asarray(self._edges)
 
     def width_reason(self, width: float) -> str | None:
         if width < self.min_width - self.tol:
@@ -514,6 +644,20 @@ class _Context:
         if not beyond.any():
             return None
         return _Obstacle.of(self.uz(self.triangles[beyond], axis), self.tol)
+
+    def gap_obstruction(self, axis, t_low, t_high, window):
+        """Material in the gap ``(t_low, t_high)`` along ``axis``, projected into the pad plane.
+
+        For an inside grip: faces reaching into the gap between the two walls whose
+        projection meets ``window``.
+        """
+        t_hi, t_lo, u_hi, u_lo = self._face_extents(axis)
+        u0, z0, u1, z1 = window.bounds
+        near = (u_hi >= u0) & (u_lo <= u1) & (self.z_hi >= z0) & (self.z_lo <= z1)
+        near &= (t_hi > t_low + self.tol) & (t_lo < t_high - self.tol)
+        if not near.any():
+            return None
+        return _Obstacle.of(self.uz(self.triangles[near], axis), self.tol)
 
     def _face_extents(self, axis):
         """Per face (F,): largest and smallest t along ``axis`` and u across it (cached)."""
@@ -649,7 +793,9 @@ def _canonical(axis: np.ndarray) -> bool:
     return axis[1] > 0
 
 
-def _flat_grasps(ctx, surfaces, parallel_tol_deg, horizontal_tol_deg, grasps, dropped):
+def _flat_grasps(
+    ctx, surfaces, parallel_tol_deg, horizontal_tol_deg, grasps, dropped, outside=True, inside=False
+):
     normals = surfaces.normals @ ctx.rotation.T
     large = np.flatnonzero(surfaces.areas >= ctx.min_area)
     if len(large) < 2:
@@ -675,18 +821,35 @@ def _flat_grasps(ctx, surfaces, parallel_tol_deg, horizontal_tol_deg, grasps, dr
     centroids = surfaces.centroids @ ctx.rotation.T + ctx.translation
     width = np.einsum("ij,ij->i", centroids[first] - centroids[second], axes)
     internal = width <= ctx.tol
-    narrow = ~internal & (width < ctx.min_width - ctx.tol)
-    wide = ~internal & (width > ctx.max_width + ctx.tol)
-    dropped["internal"] += int(internal.sum())
+    # an inside pair faces each other across a gap: the region facing -axis lies at +axis
+    facing = width < -ctx.tol
+    if not inside:
+        dropped["internal"] += int(internal.sum())
+    else:
+        dropped["internal"] += int((internal & ~facing).sum())
+    if not outside:
+        dropped["external"] += int((~internal).sum())
+    gap = np.abs(width)
+    live = (~internal if outside else np.zeros(len(width), bool)) | (facing if inside else False)
+    narrow = live & (gap < ctx.min_width - ctx.tol)
+    wide = live & (gap > ctx.max_width + ctx.tol)
     dropped["too_narrow"] += int(narrow.sum())
     dropped["too_wide"] += int(wide.sum())
-    go = ~(internal | narrow | wide)
+    go = live & ~(narrow | wide)
+    is_inside = facing[go]
     first, second, axes = first[go], second[go], axes[go]
+    # the +axis side first: for an inside pair that is the region facing -axis
+    first, second = np.where(is_inside, second, first), np.where(is_inside, first, second)
     apart = _bounds_apart(ctx, surfaces, first, second, axes)
     dropped["no_overlap"] += int(apart.sum())
-    first, second, axes = first[~apart], second[~apart], axes[~apart]
-    for r0, r1, axis in zip(first, second, axes, strict=True):
-        outcome = _flat_pair(ctx, surfaces, normals, int(r0), int(r1), axis)
+    first, second, axes, is_inside = (
+        first[~apart],
+        second[~apart],
+        axes[~apart],
+        is_inside[~apart],
+    )
+    for r0, r1, axis, flag in zip(first, second, axes, is_inside, strict=True):
+        outcome = _flat_pair(ctx, surfaces, normals, int(r0), int(r1), axis, bool(flag))
         if isinstance(outcome, Grasp):
             grasps.append(outcome)
         else:
@@ -746,7 +909,7 @@ def _bounds_apart(ctx, surfaces, first, second, axes) -> np.ndarray:
     return apart
 
 
-def _flat_pair(ctx, surfaces, normals, r0, r1, axis):
+def _flat_pair(ctx, surfaces, normals, r0, r1, axis, inside=False):
     tri0 = ctx.triangles[surfaces.region_faces(r0)]
     tri1 = ctx.triangles[surfaces.region_faces(r1)]
     t0, t1 = tri0 @ axis, tri1 @ axis
@@ -771,7 +934,11 @@ def _flat_pair(ctx, surfaces, normals, r0, r1, axis):
     half = ctx.pad / 2
     u0, z0, u1, z1 = overlap.bounds
     window = box(u0 - half[0], z0 - half[1], u1 + half[0], z1 + half[1])
-    blocked = ctx.obstruction(axis, t0.max(), t1.min(), window)
+    if inside:
+        # the fingertips sit in the gap between the walls: material there blocks them
+        blocked = ctx.gap_obstruction(axis, t1.max(), t0.min(), window)
+    else:
+        blocked = ctx.obstruction(axis, t0.max(), t1.min(), window)
     target = _nearest_point(overlap, ctx.uz(ctx.com, axis))
     center = _best_center(overlap, blocked, ctx.pad, target, ctx.min_center_z, ctx.tol)
     if center is None:
@@ -779,10 +946,10 @@ def _flat_pair(ctx, surfaces, normals, r0, r1, axis):
     planes = np.array(
         [[*normals[r], surfaces.offsets[r] + normals[r] @ ctx.translation] for r in (r0, r1)]
     )
-    return _make_flat(ctx, axis, center, (poly0, poly1), planes, (r0, r1))
+    return _make_flat(ctx, axis, center, (poly0, poly1), planes, (r0, r1), inside)
 
 
-def _make_flat(ctx, axis, center, regions, planes, ids):
+def _make_flat(ctx, axis, center, regions, planes, ids, inside=False):
     """Build a flat grasp with the pad at ``center``; a reason string if it does not hold."""
     min_area = ctx.min_area
     square = box(*(center - ctx.pad / 2), *(center + ctx.pad / 2))
@@ -814,6 +981,7 @@ def _make_flat(ctx, axis, center, regions, planes, ids):
         pad_center=center,
         pad_size=ctx.pad,
         contact_area=np.array(areas),
+        inside=inside,
     )
 
 
@@ -1060,6 +1228,181 @@ def _point_grasp(ctx, surface, center, a):
     )
 
 
+# -- depth-map grasps ---------------------------------------------------------------------
+
+
+def _depth_axes(ctx, horizontal_tol_deg: float) -> list:
+    """Grasp axes for the depth-map search: vertical hull facets first, then fixed directions.
+
+    A pad pressed on a part touches its convex hull: where the hull has a vertical facet (a
+    flat side, the span between two tooth tips) the pad touches along all of it. Their
+    horizontal normals binned by the degree (a facet and its opposite side share a bin),
+    the :data:`MAX_HULL_AXES` bins of largest area, then the :data:`DEPTH_DIRECTIONS_DEG`
+    not within a degree of one, with the canonical sign.
+    """
+    try:
+        hull = trimesh.Trimesh(ctx.vertices, ctx.faces, process=False).convex_hull
+        normals, areas = np.asarray(hull.face_normals), np.asarray(hull.area_faces)
+    except Exception:  # qhull on a degenerate mesh: fall back to the fixed directions
+        normals, areas = np.zeros((0, 3)), np.zeros(0)
+    level = np.abs(normals[:, 2]) <= np.sin(np.radians(horizontal_tol_deg))
+    flat = normals[level].copy()
+    areas = areas[level]
+    flat[:, 2] = 0.0
+    length = np.linalg.norm(flat, axis=1)
+    keep = length > 0
+    flat, areas = flat[keep] / length[keep][:, None], areas[keep]
+    angle = np.degrees(np.arctan2(flat[:, 1], flat[:, 0])) % 180.0
+    bins = np.round(angle).astype(int) % 180
+    total = np.bincount(bins, weights=areas, minlength=180)
+    doubled = np.radians(2 * angle)
+    axes = []
+    for b in np.argsort(-total, kind="stable")[:MAX_HULL_AXES]:
+        if total[b] <= 0.05 * total.max():
+            break
+        mine = bins == b
+        # mean of axis directions (defined modulo 180 degrees): halve the doubled angle
+        sin = float(np.sum(np.sin(doubled[mine]) * areas[mine]))
+        cos = float(np.sum(np.cos(doubled[mine]) * areas[mine]))
+        axes.append(float(np.degrees(np.arctan2(sin, cos)) / 2) % 180.0)
+    for d in DEPTH_DIRECTIONS_DEG:
+        if all(abs((d - a + 90.0) % 180.0 - 90.0) > 1.0 for a in axes):
+            axes.append(float(d) % 180.0)
+    out = []
+    for a in axes:
+        vector = np.array([np.cos(np.radians(a)), np.sin(np.radians(a)), 0.0])
+        out.append(vector if _canonical(vector) else -vector)
+    return out
+
+
+def _depth_grasps(ctx, part, base_id, tolerance, min_length, dropped, horizontal_tol_deg):
+    """Grasps from the part's depth maps along each axis (see :mod:`.contact`)."""
+    from .contact import depth_maps, pad_contacts
+
+    cell = float(ctx.pad.min()) / RASTER_CELLS_PER_PAD
+    horizontal = float(np.linalg.norm(np.ptp(ctx.vertices[:, :2], axis=0)))
+    height = float(np.ptp(ctx.vertices[:, 2]))
+    area = (horizontal + 2 * ctx.pad[0] + 2 * cell) * (height + 2 * ctx.pad[1] + 2 * cell)
+    cell = max(cell, float(np.sqrt(area / MAX_RASTER_CELLS)))
+    found = []
+    for axis in _depth_axes(ctx, horizontal_tol_deg):
+        maps = depth_maps(ctx.vertices, ctx.faces, ctx.edges, axis, cell, ctx.pad)
+        windows = pad_contacts(
+            maps,
+            ctx.pad,
+            tolerance,
+            min_width=max(ctx.min_width - ctx.tol, 0.0),
+            max_width=ctx.max_width + ctx.tol,
+            min_center_z=ctx.min_center_z,
+            target=ctx.uz(ctx.com, axis),
+            count=DEPTH_GRASPS_PER_AXIS,
+        )
+        for window in windows:
+            outcome = _depth_grasp(ctx, axis, window, base_id + 2 * len(found), min_length, cell)
+            if isinstance(outcome, Grasp):
+                found.append((window.score, outcome))
+            else:
+                dropped[outcome] += 1
+        if not windows:
+            dropped["no_contact"] += 1
+    found.sort(key=lambda item: -item[0])
+    return [g for _, g in found[:MAX_DEPTH_GRASPS]]
+
+
+def _depth_patches(min_area, points, planes, axis, min_length, cell):
+    """Contacts of each side from its touched points: ``(kind, patches, areas, lengths)``.
+
+    A side whose points spread less than a cell across is a line (its two ends); otherwise
+    the corners of their convex hull (a hull smaller than ``min_area`` is a line too). A line
+    shorter than ``max(min_length, MIN_DEPTH_CONTACT_LENGTH)`` is no contact: the raster
+    cannot tell it from a point, and two rastered points are no grasp to certify. The grasp
+    is "flat" when both sides are, else "line". None when a side has no contact.
+    """
+    from .contact import hull_corners
+
+    patches, dims, areas, lengths = [], [], [], []
+    for side in range(2):
+        if len(points[side]) == 0:
+            return None
+        corners, dim = hull_corners(points[side], cell)
+        if dim == 2:
+            x, y = corners[:, 0], corners[:, 1]
+            area = 0.5 * abs(float(np.dot(x, np.roll(y, 1)) - np.dot(y, np.roll(x, 1))))
+            if area < min_area:
+                ends = _far_pair(points[side])
+                corners, dim, area = ends, 1, 0.0
+        else:
+            area = 0.0
+        length = float(np.linalg.norm(corners[-1] - corners[0])) if dim == 1 else 0.0
+        if dim == 0 or (dim == 1 and length < max(min_length, MIN_DEPTH_CONTACT_LENGTH)):
+            return None
+        patches.append(_lift(corners, planes[side], axis))
+        dims.append(dim)
+        areas.append(area)
+        lengths.append(length)
+    kind = "flat" if min(dims) == 2 else "line"
+    return kind, tuple(patches), np.array(areas), np.array(lengths)
+
+
+def _far_pair(points: np.ndarray) -> np.ndarray:
+    """Return the two points (2, 2) furthest apart along the points' main direction."""
+    centered = points - points.mean(axis=0)
+    direction = np.linalg.svd(centered, full_matrices=False)[2][0]
+    along = centered @ direction
+    return points[[np.argmin(along), np.argmax(along)]]
+
+
+def _depth_grasp(ctx, axis, window, first_id, min_length, cell):
+    """Build a grasp from a :class:`~.contact.PadContact`; a reason string if it fails."""
+    t0, t1 = window.planes
+    planes = np.array([[*axis, t0], [*(-axis), -t1]])
+    made = _depth_patches(ctx.min_area, window.points, planes, axis, min_length, cell)
+    if made is None:
+        return "too_small_contact"
+    kind, patches, areas, lengths = made
+    center = np.asarray(window.center, float)
+    points = np.vstack([_lift(center[None], planes[side], axis) for side in range(2)])
+    width = float((points[0] - points[1]) @ axis)
+    reason = ctx.width_reason(width)
+    if reason:
+        return reason
+    return Grasp(
+        points=points,
+        normals=-planes[:, :3],
+        axis=axis,
+        width=width,
+        height=float(center[1]),
+        kind=kind,
+        patches=patches,
+        regions=tuple(shapely.multipoints(r) for r in window.region),
+        surface_ids=np.array([first_id, first_id + 1]),
+        planes=planes,
+        pad_center=center,
+        pad_size=ctx.pad,
+        contact_area=areas,
+        contact_length=lengths,
+        method="depth",
+    )
+
+
+def _new_only(found, grasps, tol) -> list:
+    """Depth-map grasps that repeat no grasp already found (same axis and width).
+
+    The same axis and width are the same two surfaces: the fast path has already put its pad
+    where it covers the most of them.
+    """
+    out = []
+    for g in found:
+        same = any(
+            abs(float(g.axis @ h.axis)) > np.cos(np.radians(1.0))
+            and abs(g.width - h.width) <= max(10 * tol, 0.1)
+            for h in list(grasps) + out
+        )
+        if not same:
+            out.append(g)
+    return out
+
+
 # -- moving the pad -----------------------------------------------------------------------
 
 
@@ -1094,6 +1437,8 @@ def clip_at(
     axis, pad, planes = grasp.axis, grasp.pad_size, grasp.planes
     square = box(*(center - pad / 2), *(center + pad / 2))
     points = np.vstack([_lift(center[None], planes[side], axis) for side in range(2)])
+    if grasp.method == "depth":
+        return _clip_depth(grasp, center, points, min_contact_area, min_contact_length)
     if grasp.kind == "flat":
         patches, areas = [], []
         for side in range(2):
@@ -1127,6 +1472,35 @@ def clip_at(
     if not square.covers(grasp.regions[0]):
         return None
     return replace(grasp, points=points, height=float(center[1]), pad_center=center)
+
+
+def _clip_depth(grasp, center, points, min_area, min_length):
+    """Return a depth-map grasp with its pad at ``center``, touching what the pad covers."""
+    from .contact import PAD_EDGE_MARGIN
+
+    lo = center - grasp.pad_size / 2 + PAD_EDGE_MARGIN
+    hi = center + grasp.pad_size / 2 - PAD_EDGE_MARGIN
+    kept = []
+    for side in range(2):
+        touched = shapely.get_coordinates(grasp.regions[side])
+        inside = np.all((touched >= lo - 1e-9) & (touched <= hi + 1e-9), axis=1)
+        kept.append(touched[inside])
+    cell = float(grasp.pad_size.min()) / RASTER_CELLS_PER_PAD
+    made = _depth_patches(min_area, kept, grasp.planes, grasp.axis, min_length, cell)
+    if made is None:
+        return None
+    kind, patches, areas, lengths = made
+    return replace(
+        grasp,
+        points=points,
+        width=float((points[0] - points[1]) @ grasp.axis),
+        height=float(center[1]),
+        kind=kind,
+        patches=patches,
+        pad_center=center,
+        contact_area=areas,
+        contact_length=lengths,
+    )
 
 
 # -- ranking ------------------------------------------------------------------------------

@@ -8,6 +8,13 @@ must not meet each other at the grasp; and the whole motion — descent from abo
 pre-grasp opening, then closing to the grasp — must not bring any module into the part.
 A box swept along one axis is a longer box, so each module needs one FCL query per phase.
 
+**Inside grips** (paper 4.4.2): the pads face outwards and press against walls facing each
+other across empty space; the fingers descend nearly closed (the pre-grasp opening is the
+grasp's less the pre-grasp margin) and open to grip. Only configurations whose right pad
+faces +x take such a grasp, and those take no outside one (rule ``pad_direction``); the fingers
+must not meet at the pre-grasp opening either. Stroke, table, housing, moments and the swept
+collision checks are the same.
+
 Frames: the **grasp frame** F has its origin at the grasp centre (midway between the grasp
 points), x along the grasp axis towards the right pad's contact, z pointing down into the
 table (the gripper's approach direction), y = z x x. It has the gripper frame's axes, so a
@@ -43,8 +50,9 @@ PLACEMENT_RULES = (
     "moments",
     "descent",
     "closing",
+    "pad_direction",
 )
-"""Reason codes of the object-dependent checks, in the order they are tested."""
+"""Reason codes of the object-dependent checks (``pad_direction`` is tested first)."""
 
 PLACEMENT_TEXT = {
     "too_wide": "the grasp is wider than the fingers open",
@@ -54,7 +62,9 @@ PLACEMENT_TEXT = {
     "fingers_collide": "the two fingers meet each other at the grasp",
     "moments": "the part's load exceeds the jaw's permissible moments",
     "descent": "a module hits the part while the open gripper descends",
-    "closing": "a module hits the part while the jaws close",
+    "closing": "a module hits the part while the jaws close (open, for an inside grip)",
+    "pad_direction": "the pads face the wrong way for the grasp (an inside grip needs pads "
+    "facing outwards, an outside grip pads facing each other)",
 }
 
 
@@ -108,6 +118,8 @@ class GraspFrame:
         The part's weight, N.
     vertices, faces : (v, 3) float, (f, 3) int
         The part's mesh in F.
+    inside : bool
+        An inside grip (pads facing outwards).
     collider : MeshCollider
         The FCL model of the mesh, built on first use.
     """
@@ -121,6 +133,7 @@ class GraspFrame:
     weight: float
     vertices: np.ndarray
     faces: np.ndarray
+    inside: bool = False
     _collider: MeshCollider | None = None
 
     @property
@@ -131,7 +144,9 @@ class GraspFrame:
         return self._collider
 
     @classmethod
-    def build(cls, vertices_rest, faces, points, axis, width, center_of_mass_rest, mass_kg):
+    def build(
+        cls, vertices_rest, faces, points, axis, width, center_of_mass_rest, mass_kg, inside=False
+    ):
         """Prepare a resting part (vertices in the resting frame) for one grasp."""
         transform = grasp_frame(points, axis)
         vertices = np.asarray(vertices_rest, dtype=float) @ transform[:3, :3].T + transform[:3, 3]
@@ -147,6 +162,7 @@ class GraspFrame:
             weight=float(mass_kg) * 9.81,
             vertices=vertices,
             faces=np.asarray(faces),
+            inside=bool(inside),
         )
 
 
@@ -251,6 +267,8 @@ def place_part(
     tol = 1e-9
 
     jaw_x = frame.width / 2.0 - pad[:, 0]
+    outward = np.all(chains.pad_normal == np.array([1, 0, 0]), axis=1)
+    _set(reason, outward != frame.inside, code["pad_direction"])
     _set(reason, jaw_x > gripper.jaw_open_x + tol, code["too_wide"])
     _set(reason, jaw_x < gripper.jaw_closed_x - tol, code["too_narrow"])
 
@@ -268,12 +286,24 @@ def place_part(
     ideal = frame.part_height - frame.height - slide + housing_clearance
     length_deviation = pad[:, 2] - ideal
 
-    pre_jaw_x = np.clip(frame.half_extent + pre_grasp_margin - pad[:, 0], jaw_x, gripper.jaw_open_x)
-    pre_jaw_x = np.maximum(pre_jaw_x, jaw_x)
-    travel = pre_jaw_x - jaw_x
+    if frame.inside:
+        # nearly closed on the way in, opening to grip
+        pre_jaw_x = np.clip(jaw_x - pre_grasp_margin, gripper.jaw_closed_x, jaw_x)
+        travel = jaw_x - pre_jaw_x
+    else:
+        pre_jaw_x = np.clip(
+            frame.half_extent + pre_grasp_margin - pad[:, 0], jaw_x, gripper.jaw_open_x
+        )
+        pre_jaw_x = np.maximum(pre_jaw_x, jaw_x)
+        travel = pre_jaw_x - jaw_x
 
     right = finger_boxes(chains, jaw_x)
     meet = np.any(boxes_overlap(right[:, :, None, :], mirror_x(right)[:, None, :, :]), axis=(1, 2))
+    if frame.inside:
+        near = finger_boxes(chains, pre_jaw_x)
+        meet |= np.any(
+            boxes_overlap(near[:, :, None, :], mirror_x(near)[:, None, :, :]), axis=(1, 2)
+        )
     _set(reason, meet, code["fingers_collide"])
 
     # Moments of the part's load (weight x safety, half per jaw) about each jaw.
@@ -295,9 +325,11 @@ def place_part(
             down[:, 4] = np.minimum(down[:, 4], top_z[i] - 1.0)
             for phase, boxes in (("descent", down), ("closing", None)):
                 if boxes is None:
-                    # Closing: every module swept in x from the pre-grasp opening to the grasp.
+                    # Closing (opening, inside): every module swept in x from the pre-grasp
+                    # opening to the grasp
                     boxes = right[i, live].copy()
-                    boxes[:, 1] = pre[i, live, 1]
+                    boxes[:, 0] = np.minimum(boxes[:, 0], pre[i, live, 0])
+                    boxes[:, 1] = np.maximum(boxes[:, 1], pre[i, live, 1])
                 # Touching is not a collision: the pads touch the part, and so may module
                 # faces flush with them. Every box is set back by the tolerance, so a contact
                 # within it never depends on rounding (or on where the part lay in its file).

@@ -17,6 +17,9 @@ __all__ = ["Settings", "UNITS_TO_MM"]
 
 UNITS_TO_MM = {"mm": 1.0, "cm": 10.0, "m": 1000.0, "in": 25.4}
 
+GRIPS = ("outside", "inside", "both")
+"""Grips a run may plan: outside (the paper's), inside (pads facing outwards), or both."""
+
 
 @dataclass(frozen=True, eq=False, slots=True)
 class Settings:
@@ -42,7 +45,11 @@ class Settings:
         Gap between the part's top and the gripper housing, mm.
     contact_tolerance : float
         Depth by which the pads may touch the part's surface without counting as a
-        collision (tessellation noise), mm.
+        collision (tessellation noise), mm; a pad touches the part wherever the part's
+        surface comes within it of the pad's plane.
+    grip : str
+        ``"outside"`` (pads pressing inwards on the part, the paper's grasps), ``"inside"``
+        (pads pressing outwards between inner walls, jaws opening to grip) or ``"both"``.
     weights : Weights
         Utility weights.
     max_configs : int or None
@@ -69,6 +76,7 @@ class Settings:
     table_clearance: float = 1.0
     housing_clearance: float = 1.0
     contact_tolerance: float = 0.1
+    grip: str = "outside"
     weights: Weights = field(default_factory=lambda: Weights(dict(DEFAULT_WEIGHTS)))
     max_configs: int | None = None
     time_limit: float = 60.0
@@ -100,8 +108,15 @@ class Settings:
                 or (value == 0 and name in ("density", "time_limit"))
             ):
                 raise InputError(f"{name} must be a finite positive number, got {value!r}", name)
-        if self.contact_tolerance < 0 or not math.isfinite(self.contact_tolerance):
+        if (
+            isinstance(self.contact_tolerance, bool)
+            or not isinstance(self.contact_tolerance, (int, float))
+            or self.contact_tolerance < 0
+            or not math.isfinite(self.contact_tolerance)
+        ):
             raise InputError("contact_tolerance must be >= 0", "contact_tolerance")
+        if self.grip not in GRIPS:
+            raise InputError(f"grip must be one of {', '.join(GRIPS)}, got {self.grip!r}", "grip")
         for name, low in (
             ("top_grasps", 1),
             ("workers", 1),

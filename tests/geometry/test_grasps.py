@@ -147,9 +147,13 @@ def test_plate_larger_than_any_stroke(data_dir):
 
 def test_organic_part_without_flat_regions_says_why(data_dir):
     part = load_part(data_dir / "meshes" / "busted.STL")
-    search = find_grasps(part, stable_pose(part))
+    search = find_grasps(part, stable_pose(part), contact="never")
     assert len(search) == 0
     assert "2 mm^2" in search.why()
+    # where the pads lie against this 12 mm blob they touch single points only
+    search = find_grasps(part, stable_pose(part))
+    assert search.settings["depth_search"] and len(search) == 0
+    assert search.dropped["too_small_contact"] > 0
 
 
 def test_machined_parts_have_grasps(data_dir):
