@@ -188,7 +188,10 @@ def _check_part(part, config, kit, gripper, settings, meshes, sample) -> list:
         problems.append(f"{where}: the pads are not on the grasp points")
     normals = np.asarray(grasp["normals"], float) @ rot.T
     limit = np.cos(np.radians(ANGLE_TOL_DEG))
-    if normals[0] @ [-1, 0, 0] < limit or normals[1] @ [1, 0, 0] < limit:
+    inward = normals[0] @ [-1, 0, 0] >= limit and normals[1] @ [1, 0, 0] >= limit
+    # an inside grip (pads facing outwards) only where the run allowed one
+    outward = normals[0] @ [1, 0, 0] >= limit and normals[1] @ [-1, 0, 0] >= limit
+    if not (inward or (outward and settings.get("grip", "outside") in ("inside", "both"))):
         problems.append(f"{where}: the grasp normals are not along the jaw axis")
     if not grasp.get("holds"):
         problems.append(f"{where}: its grasp does not hold")
