@@ -22,6 +22,11 @@ unchanged. A patch
 that fits neither (a fillet blend, a freeform surface) stays as small flat regions. Bores
 are fitted too and marked ``convex=False``.
 
+Scanned flat faces have noisy normals: the 1 degree growth breaks them into single
+triangles tilted by degrees, whose pairs fail the horizontal test. Flat regions joined by
+gentle edges (:data:`NOISE_ANGLE_DEG`) whose vertices all lie within :data:`FIT_DISTANCE`
+of their least-squares plane become one region, with the normal fitted to its points.
+
 Everything here is in the file frame and independent of the pose, so it is computed once per
 part and reused for every pose.
 """
@@ -61,6 +66,20 @@ FIT_TOLERANCE = 0.01
 
 MIN_CURVED_FACES = 8
 """Fewer faces than this do not make a curved surface."""
+
+NOISE_ANGLE_DEG = 20.0
+"""Flat faces joined by edges of at most this dihedral angle may be one rough flat face."""
+
+FIT_DISTANCE = 0.1
+"""A rough flat face's vertices lie within this of its fitted plane, mm (the default contact
+tolerance), or within :data:`NOISE_FLATNESS_REL` of its size."""
+
+NOISE_LARGEST_SHARE = 0.25
+"""A patch is rough only if none of its regions holds more than this share of its area."""
+
+NOISE_FLATNESS_REL = 0.01
+"""A rough flat face's vertices may also lie within this fraction of its size of its plane
+(a 60 mm scanned face: 0.6 mm), where a pad touches its highest points all over it."""
 
 LENGTH_TOLERANCE_REL = 1e-4
 """Distance tolerance as a fraction of the part's bounding-box diagonal."""
@@ -167,6 +186,7 @@ def surface_regions(
     *,
     angle_tol_deg: float = REGION_ANGLE_DEG,
     smooth_angle_deg: float = SMOOTH_ANGLE_DEG,
+    fit_distance: float = FIT_DISTANCE,
 ) -> Surfaces:
     """Split a part's surface into flat regions and curved primitives.
 
@@ -177,6 +197,9 @@ def surface_regions(
         Coplanarity tolerance of flat regions, degrees.
     smooth_angle_deg : float
         Largest dihedral angle inside a curved surface, degrees.
+    fit_distance : float
+        Rough flat faces whose vertices lie within this of a common plane are one region
+        with that plane's normal, mm (0: off).
 
     Returns
     -------
@@ -187,6 +210,7 @@ def surface_regions(
     n_faces = len(mesh.faces)
     curved, on_curve = _curved_surfaces(mesh, angle_tol_deg, smooth_angle_deg)
     labels = coplanar_labels(mesh, angle_tol_deg, mask=~on_curve)
+    labels, fitted = _merge_noisy(mesh, labels, fit_distance)
     n_regions = int(labels.max()) + 1 if (labels >= 0).any() else 0
     areas_f = mesh.area_faces
     normals_f = mesh.face_normals
@@ -195,12 +219,16 @@ def surface_regions(
     np.add.at(sums, labels[flat], normals_f[flat] * areas_f[flat, None])
     areas = np.bincount(labels[flat], weights=areas_f[flat], minlength=n_regions)
     normals = sums / np.maximum(np.linalg.norm(sums, axis=1), 1e-300)[:, None]
+    for region, (normal, _) in fitted.items():
+        normals[region] = normal
     centroids = mesh.triangles_center
     offsets = np.bincount(
         labels[flat],
         weights=np.einsum("ij,ij->i", normals[labels[flat]], centroids[flat]) * areas_f[flat],
         minlength=n_regions,
     ) / np.maximum(areas, 1e-300)
+    for region, (_, offset) in fitted.items():
+        offsets[region] = offset
     region_centroids = np.zeros((n_regions, 3))
     np.add.at(region_centroids, labels[flat], centroids[flat] * areas_f[flat, None])
     region_centroids /= np.maximum(areas, 1e-300)[:, None]
@@ -280,6 +308,78 @@ def coplanar_labels(mesh, angle_tol_deg: float = REGION_ANGLE_DEG, mask=None) ->
     renumber = np.full(int(labels.max()) + 2, -1)
     renumber[labels[kept]] = np.arange(len(kept))
     return renumber[labels]
+
+
+def _merge_noisy(mesh, labels: np.ndarray, distance: float) -> tuple:
+    """Join the coplanar regions of rough flat faces into one region with a fitted plane.
+
+    A scanned flat face is many small regions: its triangles' normals scatter by degrees.
+    Flat faces joined by edges of at most :data:`NOISE_ANGLE_DEG` form a patch; a patch of
+    several regions, none holding more than :data:`NOISE_LARGEST_SHARE` of its area, whose
+    vertices all lie within ``distance`` (or :data:`NOISE_FLATNESS_REL` of the patch's
+    size) of their least-squares plane (area-weighted) becomes one region with that plane's
+    normal, its plane moved out to the patch's outermost vertex so that it supports the
+    whole patch. Exact CAD flats are one region already and stay as they are.
+
+    Returns ``(labels, {region: (fitted unit normal, plane offset)})``, renumbered like
+    :func:`coplanar_labels`.
+    """
+    fitted = {}
+    flat = labels >= 0
+    if distance <= 0 or flat.sum() < 2:
+        return labels, fitted
+    adjacency = mesh.face_adjacency
+    keep = (
+        (mesh.face_adjacency_angles <= np.radians(NOISE_ANGLE_DEG))
+        & flat[adjacency[:, 0]]
+        & flat[adjacency[:, 1]]
+        & (labels[adjacency[:, 0]] != labels[adjacency[:, 1]])
+    )
+    if not keep.any():
+        return labels, fitted
+    n_faces = len(labels)
+    _, patch = connected_components(_graph(adjacency[keep], n_faces), directed=False)
+    # patches with more than one region
+    pairs = np.unique(np.stack([patch[flat], labels[flat]], axis=1), axis=0)
+    regions_per_patch = np.bincount(pairs[:, 0], minlength=patch.max() + 1)
+    candidates = np.flatnonzero(regions_per_patch > 1)
+    if len(candidates) == 0:
+        return labels, fitted
+    labels = labels.copy()
+    next_label = int(labels.max()) + 1
+    order = np.argsort(patch, kind="stable")
+    starts = np.searchsorted(patch[order], np.arange(patch.max() + 2))
+    for p in candidates:
+        faces = order[starts[p] : starts[p + 1]]
+        faces = faces[flat[faces]]
+        weights = mesh.area_faces[faces]
+        if weights.sum() <= 0:
+            continue
+        # a rough face is many small regions; a CAD flat with its chamfers is one large one
+        shares = np.bincount(labels[faces], weights=weights)
+        if shares.max() > NOISE_LARGEST_SHARE * weights.sum():
+            continue
+        corners = mesh.vertices[np.unique(mesh.faces[faces])]
+        centre = (mesh.triangles_center[faces] * weights[:, None]).sum(axis=0) / weights.sum()
+        spread = (mesh.triangles_center[faces] - centre) * np.sqrt(weights)[:, None]
+        normal = np.linalg.svd(spread, full_matrices=False)[2][-1]
+        mean = (mesh.face_normals[faces] * weights[:, None]).sum(axis=0)
+        if normal @ mean < 0:
+            normal = -normal
+        size = float(np.linalg.norm(np.ptp(corners, axis=0)))
+        height = (corners - centre) @ normal
+        if np.abs(height).max() > max(distance, NOISE_FLATNESS_REL * size):
+            continue
+        labels[faces] = next_label
+        fitted[next_label] = (normal, float((corners @ normal).max()))
+        next_label += 1
+    # renumber by each region's lowest face, as coplanar_labels does
+    _, first = np.unique(np.where(labels >= 0, labels, -1), return_index=True)
+    kept = np.sort(first[labels[first] >= 0])
+    renumber = np.full(int(labels.max()) + 2, -1)
+    renumber[labels[kept]] = np.arange(len(kept))
+    fitted = {int(renumber[k]): v for k, v in fitted.items()}
+    return renumber[labels], fitted
 
 
 def _graph(edges: np.ndarray, n: int):
