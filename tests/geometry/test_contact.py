@@ -9,6 +9,7 @@ from fingerplan.geometry.contact import depth_maps, hull_corners, pad_contacts
 from fingerplan.geometry.grasps import EZ, clip_at, find_grasps
 from fingerplan.geometry.mesh import load_part
 from fingerplan.geometry.pose import stable_pose
+from fingerplan.geometry.surfaces import surface_regions
 from fingerplan.model import Settings, load_gripper
 from fingerplan.quality import grasp_quality
 
@@ -111,7 +112,17 @@ def test_helical_gear_tips_are_slanted_line_contacts():
 
 
 def test_scanned_brick_without_flat_regions_is_gripped_on_its_rough_sides():
-    part, pose, search = _search(shapes.scanned_brick(seed=1))
+    # without fitted rough regions the fast path finds no flat pair: the pads alone decide
+    part = load_part(shapes.scanned_brick(seed=1))
+    pose = stable_pose(part)
+    search = find_grasps(
+        part,
+        pose,
+        max_width=150.0,
+        min_pad_bottom=1.0,
+        surfaces=surface_regions(part, fit_distance=0.0),
+    )
+    assert search.settings["depth_search"]
     depth = [g for g in search.grasps if g.method == "depth"]
     assert depth and depth[0].kind == "flat"
     gripper = load_gripper("schunk-egl-90")
@@ -133,7 +144,7 @@ def test_pad_never_presses_its_edge_into_a_rising_side():
 
 
 def test_depth_grasp_slides_up_the_pad():
-    part, pose, search = _search(shapes.scanned_brick(seed=2))
+    part, pose, search = _search(shapes.spur_gear(20, width=30.0))
     grasp = next(g for g in search.grasps if g.method == "depth")
     moved = clip_at(grasp, grasp.pad_center + [0.0, 5.0])
     assert moved is not None and moved.method == "depth"
