@@ -135,8 +135,9 @@ def _self_overlap(ch: Chains, g: Gripper) -> np.ndarray:
     return broken
 
 
-def _gripping_space(ch: Chains, g: Gripper) -> np.ndarray:
-    if np.any(facing_outwards(ch)):
+def _gripping_space(ch: Chains, g: Gripper, inside: bool = False) -> np.ndarray:
+    # an inside grip holds the part outside the pads: the space between them may be used
+    if inside and np.any(facing_outwards(ch)):
         out = np.zeros(len(ch), bool)
         inward = np.flatnonzero(~facing_outwards(ch))
         if len(inward):
@@ -207,6 +208,7 @@ def check_chains(
         raise ValueError(f"grip must be outside, inside or both, got {grip!r}")
     checks = dict(_CHECKS)
     checks["pad_normal"] = lambda ch, g: _pad_normal(ch, g, grip)
+    checks["gripping_space"] = lambda ch, g: _gripping_space(ch, g, grip != "outside")
     for k, rule in enumerate(RULES):
         if all_rules:
             fails = checks[rule](chains, gripper)
