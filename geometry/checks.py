@@ -4,51 +4,63 @@ Each rule has a reason code. :func:`check_chains` returns, per chain, the first 
 breaks in :data:`RULES` order (cheap rules first, so expensive ones run only on the few
 survivors), or, with ``all_rules=True``, a bit mask of every rule it breaks.
 
-**Inside grips** (paper 4.4.2, inner grasps): with ``grip="inside"`` the right pad must face
+A rule is one function registered with :func:`rule` (its code, its meaning, and the order
+of registration is the order of testing); the sequence model states the same rule as
+integer constraints, registered under the same code in
+:mod:`fingerplan.solvers.sequence_model`.
+
+**Inside grips** (paper 4.4.1, inner grasps): with ``grip="inside"`` the right pad must face
 +x, away from the other finger, so the pads press outwards into a bore or between inner walls
-as the jaws open; the gripping space rule (no module between the pads) then does not apply,
-since the part is not between the pads. ``grip="both"`` accepts either.
+as the jaws open; the gripping space rule (no module between the pads) then does not apply
+to those configurations, since the part is not between the pads. ``grip="both"`` accepts
+either. The registered checks are the outside grips' (the paper's, and the sequence
+model's); :func:`check_chains` swaps in the two that depend on the grip.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from fingerplan.model import Gripper
+from fingerplan.model.constants import TOLERANCES
 
 from .kinematics import Chains, boxes_overlap, finger_boxes, mirror_x
 
-__all__ = ["RULES", "RULE_TEXT", "CheckResult", "check_chains", "facing_outwards", "VALID"]
+__all__ = [
+    "RULES",
+    "RULE_TEXT",
+    "CheckResult",
+    "check_chains",
+    "facing_outwards",
+    "rule",
+    "VALID",
+]
 
-TOL = 1e-9
+TOL = TOLERANCES.rule
 
-RULES = (
-    "pad_normal",
-    "tip_direction",
-    "finger_length",
-    "projection",
-    "below_base",
-    "housing",
-    "self_overlap",
-    "gripping_space",
-    "fingers_touch",
-)
-"""Reason codes, in the order they are tested."""
+RuleCheck = Callable[[Chains, Gripper], np.ndarray]
+"""``check(chains, gripper) -> (N,) bool``, True where a chain breaks the rule."""
 
-RULE_TEXT = {
-    "pad_normal": "the right pad does not face -x (towards the other finger), or +x for an "
-    "inside grip",
-    "tip_direction": "the fingertip is mounted pointing -z (back towards the gripper)",
-    "finger_length": "the pad centre is higher than the gripper's maximum finger length",
-    "projection": "the pad's lever arm breaks the projection limit (eq. 12)",
-    "below_base": "a module reaches below the base plane z = 0",
-    "housing": "a module enters the gripper housing",
-    "self_overlap": "two non-adjacent modules of one finger overlap",
-    "gripping_space": "a module other than the fingertip enters the space between the pads",
-    "fingers_touch": "the two fingers touch at full opening (or the pads cross)",
-}
+_CHECKS: dict[str, RuleCheck] = {}
+RULE_TEXT: dict[str, str] = {}
+"""Reason code -> what the rule means, in words."""
+
+
+def rule(code: str, text: str) -> Callable[[RuleCheck], RuleCheck]:
+    """Register a rule's check under its reason code (tested in registration order)."""
+
+    def register(check: RuleCheck) -> RuleCheck:
+        if code in _CHECKS:
+            raise ValueError(f"rule {code!r} is registered twice")
+        _CHECKS[code] = check
+        RULE_TEXT[code] = text
+        return check
+
+    return register
+
 
 VALID = 0
 """``CheckResult.first`` value of a chain that passes every rule."""
@@ -86,14 +98,16 @@ class CheckResult:
         return [] if self.first[i] == VALID else [RULES[self.first[i] - 1]]
 
 
+@rule(
+    "pad_normal",
+    "the right pad does not face -x (towards the other finger), or +x for an inside grip",
+)
 def _pad_normal(ch: Chains, g: Gripper, grip: str = "outside") -> np.ndarray:
     inward = np.all(ch.pad_normal == np.array([-1, 0, 0]), axis=1)
-    outward = np.all(ch.pad_normal == np.array([1, 0, 0]), axis=1)
-    if grip == "inside":
-        return ~outward
-    if grip == "both":
-        return ~(inward | outward)
-    return ~inward
+    if grip == "outside":
+        return ~inward
+    outward = facing_outwards(ch)
+    return ~outward if grip == "inside" else ~(inward | outward)
 
 
 def facing_outwards(chains: Chains) -> np.ndarray:
@@ -101,23 +115,28 @@ def facing_outwards(chains: Chains) -> np.ndarray:
     return np.all(chains.pad_normal == np.array([1, 0, 0]), axis=1)
 
 
+@rule("tip_direction", "the fingertip is mounted pointing -z (back towards the gripper)")
 def _tip_direction(ch: Chains, g: Gripper) -> np.ndarray:
     return ch.tip_direction[:, 2] == -1
 
 
+@rule("finger_length", "the pad centre is higher than the gripper's maximum finger length")
 def _finger_length(ch: Chains, g: Gripper) -> np.ndarray:
     return ch.pad_center[:, 2] > g.max_finger_length + TOL
 
 
+@rule("projection", "the pad's lever arm breaks the projection limit (eq. 12)")
 def _projection(ch: Chains, g: Gripper) -> np.ndarray:
     lever = np.hypot(ch.pad_center[:, 0], ch.pad_center[:, 1])
     return ch.pad_center[:, 2] > g.projection_limit(lever) + TOL
 
 
+@rule("below_base", "a module reaches below the base plane z = 0")
 def _below_base(ch: Chains, g: Gripper) -> np.ndarray:
     return np.nanmin(ch.boxes[:, :, 4], axis=1) < -TOL
 
 
+@rule("housing", "a module enters the gripper housing")
 def _housing(ch: Chains, g: Gripper) -> np.ndarray:
     # The housing does not move; test the fingers over the whole stroke as one swept box.
     closed = finger_boxes(ch, g.jaw_closed_x)
@@ -126,6 +145,7 @@ def _housing(ch: Chains, g: Gripper) -> np.ndarray:
     return np.any(boxes_overlap(swept, g.housing), axis=1)
 
 
+@rule("self_overlap", "two non-adjacent modules of one finger overlap")
 def _self_overlap(ch: Chains, g: Gripper) -> np.ndarray:
     boxes = ch.boxes
     slots = boxes.shape[1]
@@ -135,6 +155,7 @@ def _self_overlap(ch: Chains, g: Gripper) -> np.ndarray:
     return broken
 
 
+@rule("gripping_space", "a module other than the fingertip enters the space between the pads")
 def _gripping_space(ch: Chains, g: Gripper, inside: bool = False) -> np.ndarray:
     # an inside grip holds the part outside the pads: the space between them may be used
     if inside and np.any(facing_outwards(ch)):
@@ -154,6 +175,7 @@ def _gripping_space(ch: Chains, g: Gripper, inside: bool = False) -> np.ndarray:
     return np.any(boxes_overlap(others, space[:, None, :]), axis=1)
 
 
+@rule("fingers_touch", "the two fingers touch at full opening (or the pads cross)")
 def _fingers_touch(ch: Chains, g: Gripper) -> np.ndarray:
     right = finger_boxes(ch, g.jaw_open_x)
     crossed = ch.pad_center[:, 0] + g.jaw_open_x <= TOL
@@ -167,17 +189,8 @@ def _fingers_touch(ch: Chains, g: Gripper) -> np.ndarray:
     return crossed
 
 
-_CHECKS = {
-    "pad_normal": _pad_normal,
-    "tip_direction": _tip_direction,
-    "finger_length": _finger_length,
-    "projection": _projection,
-    "below_base": _below_base,
-    "housing": _housing,
-    "self_overlap": _self_overlap,
-    "gripping_space": _gripping_space,
-    "fingers_touch": _fingers_touch,
-}
+RULES = tuple(_CHECKS)
+"""Reason codes, in the order they are tested."""
 
 
 def check_chains(
@@ -200,15 +213,16 @@ def check_chains(
     -------
     CheckResult
     """
+    if grip not in ("outside", "inside", "both"):
+        raise ValueError(f"grip must be outside, inside or both, got {grip!r}")
+    checks = dict(_CHECKS)
+    if grip != "outside":
+        checks["pad_normal"] = lambda ch, g: _pad_normal(ch, g, grip)
+        checks["gripping_space"] = lambda ch, g: _gripping_space(ch, g, True)
     n = len(chains)
     first = np.zeros(n, dtype=np.int8)
     broken = np.zeros(n, dtype=np.uint16) if all_rules else None
     alive = np.arange(n)
-    if grip not in ("outside", "inside", "both"):
-        raise ValueError(f"grip must be outside, inside or both, got {grip!r}")
-    checks = dict(_CHECKS)
-    checks["pad_normal"] = lambda ch, g: _pad_normal(ch, g, grip)
-    checks["gripping_space"] = lambda ch, g: _gripping_space(ch, g, grip != "outside")
     for k, rule in enumerate(RULES):
         if all_rules:
             fails = checks[rule](chains, gripper)

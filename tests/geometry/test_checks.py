@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 
 from fingerplan.api import configurations
 from fingerplan.geometry.checks import RULES, check_chains
@@ -81,6 +82,7 @@ def _scalar_rules(kit, gripper, names):
     return broken
 
 
+@pytest.mark.slow
 def test_vectorised_rules_match_scalar_rules(data_dir, egl90):
     from fingerplan.model import load_kit
 
@@ -128,6 +130,7 @@ def test_first_rule_mode_agrees_with_all_rules(paper_kit, egl90):
     assert np.array_equal(lowest, full.first)
 
 
+@pytest.mark.slow
 def test_valid_configurations_pass_an_independent_recheck(paper_kit, egl90):
     result = configurations(paper_kit, egl90)
     v = result.valid
@@ -156,8 +159,9 @@ def test_valid_configurations_pass_an_independent_recheck(paper_kit, egl90):
 
 
 def test_paper_kit_figures(paper_kit, egl90):
-    # DESIGN: about 127 of 253,534 pass with the EGL 90, most fail on the pad normal, and the
-    # pad's x-offset from the jaw spans about -52 to +78 mm.
+    # The kit's geometry (model/catalog/wbk-paper.toml) with the EGL 90: about 127 of the
+    # paper's 253,534 sequences pass, most fail on the pad normal, and the pad's x-offset
+    # from the jaw spans about -52 to +78 mm.
     result = configurations(paper_kit, egl90)
     counts = result.summary()["rejected"]
     assert 100 <= len(result.valid) <= 160
