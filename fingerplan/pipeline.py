@@ -226,7 +226,7 @@ def grasp_stage(
     if task.error:
         return _failed(task, "unreadable", task.error)
     try:
-        options = dict(
+        loading: dict[str, Any] = dict(
             name=task.name,
             units=settings.units,
             density=settings.density,
@@ -235,9 +235,9 @@ def grasp_stage(
             max_load_faces=settings.max_load_faces,
         )
         if task.body is None:
-            part = load_part(task.data, **options)
+            part = load_part(task.data, **loading)
         else:
-            bodies = load_parts(task.data, **options)
+            bodies = load_parts(task.data, **loading)
             if not 0 <= task.body < len(bodies):
                 raise PartError(
                     "bad_setting", f"there is no body {task.body}: the file holds {len(bodies)}"
@@ -272,7 +272,7 @@ def grasp_stage(
         faces=faces,
     )
     t2 = time.perf_counter()
-    options = dict(
+    options: dict[str, Any] = dict(
         min_width=max(0.0, widths[0]),
         max_width=widths[1],
         min_pad_bottom=settings.table_clearance,
@@ -312,9 +312,9 @@ def grasp_stage(
             code = "does_not_hold"
         else:
             reason, code = search.why(), "no_grasp"
-            if search.size_reason() is not None:
-                code, sentence = search.size_reason()
-                reason = f"{sentence} ({reason})"
+            size = search.size_reason()
+            if size is not None:
+                code, reason = size[0], f"{size[1]} ({reason})"
             if widths[1] > 0 and np.min(part.extents) > widths[1]:
                 reason = f"the part is wider than the fingers open ({widths[1]:.0f} mm): " + reason
                 code = "too_wide"
@@ -499,9 +499,7 @@ def candidate_stage(
                     reason[rows] = _TABLE
                     continue
                 variant = GraspVariant(g, float(slide), moved, quality)
-                here = place(
-                    chains.subset(rows), variant_frame(grasps, variant), gripper, settings
-                )
+                here = place(chains.subset(rows), variant_frame(grasps, variant), gripper, settings)
                 reason[rows] = here.reason
                 local = np.arange(len(rows))
             keep = here.reason[local] == 0

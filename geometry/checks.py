@@ -102,7 +102,12 @@ class CheckResult:
     "pad_normal",
     "the right pad does not face -x (towards the other finger), or +x for an inside grip",
 )
-def _pad_normal(ch: Chains, g: Gripper, grip: str = "outside") -> np.ndarray:
+def _pad_normal(ch: Chains, g: Gripper) -> np.ndarray:
+    return _pad_facing(ch, "outside")
+
+
+def _pad_facing(ch: Chains, grip: str) -> np.ndarray:
+    """Whether each chain's right pad faces the wrong way for the grip, (N,) bool."""
     inward = np.all(ch.pad_normal == np.array([-1, 0, 0]), axis=1)
     if grip == "outside":
         return ~inward
@@ -156,14 +161,7 @@ def _self_overlap(ch: Chains, g: Gripper) -> np.ndarray:
 
 
 @rule("gripping_space", "a module other than the fingertip enters the space between the pads")
-def _gripping_space(ch: Chains, g: Gripper, inside: bool = False) -> np.ndarray:
-    # an inside grip holds the part outside the pads: the space between them may be used
-    if inside and np.any(facing_outwards(ch)):
-        out = np.zeros(len(ch), bool)
-        inward = np.flatnonzero(~facing_outwards(ch))
-        if len(inward):
-            out[inward] = _gripping_space(ch.subset(inward), g)
-        return out
+def _gripping_space(ch: Chains, g: Gripper) -> np.ndarray:
     right = finger_boxes(ch, g.jaw_open_x)
     pad_x = ch.pad_center[:, 0] + g.jaw_open_x
     space = ch.pad_box.copy()
@@ -187,6 +185,15 @@ def _fingers_touch(ch: Chains, g: Gripper) -> np.ndarray:
         touch = np.any(boxes_overlap(r[:, :, None, :], left[:, None, :, :]), axis=(1, 2))
         crossed[near] = touch
     return crossed
+
+
+def _gripping_space_inside(ch: Chains, g: Gripper) -> np.ndarray:
+    """Apply the gripping space rule where inside grips are allowed: outward pads are exempt."""
+    out = np.zeros(len(ch), bool)
+    inward = np.flatnonzero(~facing_outwards(ch))
+    if len(inward):
+        out[inward] = _gripping_space(ch.subset(inward), g)
+    return out
 
 
 RULES = tuple(_CHECKS)
@@ -217,8 +224,8 @@ def check_chains(
         raise ValueError(f"grip must be outside, inside or both, got {grip!r}")
     checks = dict(_CHECKS)
     if grip != "outside":
-        checks["pad_normal"] = lambda ch, g: _pad_normal(ch, g, grip)
-        checks["gripping_space"] = lambda ch, g: _gripping_space(ch, g, True)
+        checks["pad_normal"] = lambda ch, g: _pad_facing(ch, grip)
+        checks["gripping_space"] = _gripping_space_inside
     n = len(chains)
     first = np.zeros(n, dtype=np.int8)
     broken = np.zeros(n, dtype=np.uint16) if all_rules else None

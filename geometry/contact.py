@@ -356,7 +356,7 @@ def pad_contacts(
     else:
         distance = np.linalg.norm(centers - np.asarray(target, float), axis=1)
     order = np.lexsort((candidates[:, 1], candidates[:, 0], distance, -np.round(score, 6)))
-    picked = []
+    picked: list[int] = []
     for k in order:
         if score[k] <= 0 or (picked and score[k] < SECOND_WINDOW_FRACTION * score[picked[0]]):
             break

@@ -279,7 +279,7 @@ def stable_poses(part: Part, *, limit: int = MAX_CANDIDATES) -> tuple:
             part.name,
         )
     remaining = np.flatnonzero(allowed)
-    poses = []
+    poses: list[Pose] = []
     com = part.center_of_mass
     while len(remaining) and len(poses) < limit:
         chosen = _choose(remaining, tilt, areas, normals)

@@ -108,7 +108,7 @@ def _loft(outline, hole, heights, twists=None, scales=None) -> trimesh.Trimesh:
     sizes = [len(r) for r in rings]
     offsets = np.cumsum([0] + sizes)
     per_layer = offsets[-1]
-    vertices = []
+    layers = []
     for h, t, s in zip(heights, twists, scales, strict=True):
         c, si = np.cos(t), np.sin(t)
         rotation = np.array([[c, -si], [si, c]])
@@ -116,8 +116,8 @@ def _loft(outline, hole, heights, twists=None, scales=None) -> trimesh.Trimesh:
         if hole is not None:
             layer.append(rings[1])
         flat = np.vstack(layer)
-        vertices.append(np.column_stack([flat, np.full(len(flat), h)]))
-    vertices = np.vstack(vertices)
+        layers.append(np.column_stack([flat, np.full(len(flat), h)]))
+    vertices = np.vstack(layers)
     faces = []
     for k in range(n_layers - 1):
         for r, size in enumerate(sizes):
@@ -335,14 +335,14 @@ def plate_of_two(gap: float = 5.0) -> trimesh.Trimesh:
     block.apply_translation([-15.0 - gap / 2, 0.0, 7.5])
     cylinder = trimesh.creation.cylinder(radius=10.0, height=25.0, sections=48)
     cylinder.apply_translation([10.0 + gap / 2, 0.0, 12.5])
-    return trimesh.util.concatenate([block, cylinder])
+    return _joined([block, cylinder])
 
 
 def bearing_in_housing(sections: int = 64) -> trimesh.Trimesh:
     """Return a bearing ring pressed into a housing's bore: two shells touching on the bore."""
     housing = _loft(_square(50.0), _circle(15.0, sections), [0.0, 20.0])
     ring = _loft(_circle(15.0, sections), _circle(8.0, sections), [4.0, 16.0])
-    return trimesh.util.concatenate([housing, ring])
+    return _joined([housing, ring])
 
 
 def _square(side: float) -> np.ndarray:
@@ -357,7 +357,7 @@ def pin_through_block() -> trimesh.Trimesh:
     pin = trimesh.creation.cylinder(radius=3.0, height=40.0, sections=32)
     pin.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [0, 1, 0]))
     pin.apply_translation([0.0, 0.0, 10.0])
-    return trimesh.util.concatenate([block, pin])
+    return _joined([block, pin])
 
 
 def ball_in_shell(gap: float = 2.0) -> trimesh.Trimesh:
@@ -366,9 +366,16 @@ def ball_in_shell(gap: float = 2.0) -> trimesh.Trimesh:
     cavity = trimesh.creation.icosphere(subdivisions=3, radius=16.0)
     cavity.invert()
     ball = trimesh.creation.icosphere(subdivisions=3, radius=16.0 - gap)
-    mesh = trimesh.util.concatenate([outer, cavity, ball])
+    mesh = _joined([outer, cavity, ball])
     mesh.apply_translation([0.0, 0.0, 20.0])
     return mesh
+
+
+def _joined(meshes) -> trimesh.Trimesh:
+    """Return the meshes as one mesh of several shells (nothing merged)."""
+    out = trimesh.util.concatenate(meshes)
+    assert isinstance(out, trimesh.Trimesh)
+    return out
 
 
 def generated_parts(seed: int = 0) -> dict:
