@@ -283,6 +283,7 @@ def pad_contacts(
     target=None,
     count: int = 2,
     edge_margin: float = PAD_EDGE_MARGIN,
+    lie_against: bool = True,
 ) -> list:
     """Find the pad windows with the widest contact on both sides of a depth map.
 
@@ -301,6 +302,9 @@ def pad_contacts(
         Preferred centre (the centre of mass's projection): ties go to the nearest window.
     edge_margin : float
         Touched points closer than this to the pad's edge are no contacts, mm.
+    lie_against : bool
+        Keep only windows where the pad lies against the part (False: to tell why there
+        is none).
     count : int
         Windows returned at most, each at least a pad from the others and scoring at least
         :data:`SECOND_WINDOW_FRACTION` of the best.
@@ -334,7 +338,9 @@ def pad_contacts(
     cu, cz = maps.centers()
     center_u = cu[: top.shape[0]] + (window[0] - 1) / 2 * cell
     center_z = cz[: top.shape[1]] + (window[1] - 1) / 2 * cell
-    ok = np.isfinite(width) & (width >= min_width) & (width <= max_width) & tangent
+    ok = np.isfinite(width) & (width >= min_width) & (width <= max_width)
+    if lie_against:
+        ok &= tangent
     if min_center_z is not None:
         ok &= (center_z >= min_center_z - 1e-9)[None, :]
     stride = max(1, int(window.min()) // 8)

@@ -137,6 +137,7 @@ DROP_REASONS = (
     "pad_obstructed",
     "no_opposite_side",
     "no_contact",
+    "leaning_sides",
     "external",
 )
 
@@ -427,8 +428,19 @@ class GraspSearch:
         counts = [(n, r) for r, n in self.dropped.items() if n]
         if not counts:
             return "no grasp: no two surfaces of the part are opposite each other"
-        text = ", ".join(f"{n} {r.replace('_', ' ')}" for n, r in sorted(counts, reverse=True))
-        return f"no grasp: of the opposite surface pairs, {text}"
+        if self.dropped.get("leaning_sides") and not any(
+            n for r, n in self.dropped.items() if r in ("no_contact", "too_small_contact")
+        ):
+            return (
+                "no grasp: its sides lean away from the pads everywhere above the table "
+                "(a cone standing on its base), so a pad would touch it with its edge only; "
+                f"of the opposite surface pairs, {_count_text(counts)}"
+            )
+        return f"no grasp: of the opposite surface pairs, {_count_text(counts)}"
+
+
+def _count_text(counts) -> str:
+    return ", ".join(f"{n} {r.replace('_', ' ')}" for n, r in sorted(counts, reverse=True))
 
 
 def find_grasps(
@@ -1290,7 +1302,19 @@ def _depth_grasps(ctx, part, base_id, tolerance, min_length, dropped, horizontal
             else:
                 dropped[outcome] += 1
         if not windows:
-            dropped["no_contact"] += 1
+            # would a pad touch it at all, pressing its edge in?
+            leaning = pad_contacts(
+                maps,
+                ctx.pad,
+                tolerance,
+                min_width=max(ctx.min_width - ctx.tol, 0.0),
+                max_width=ctx.max_width + ctx.tol,
+                min_center_z=ctx.min_center_z,
+                count=1,
+                edge_margin=0.0,
+                lie_against=False,
+            )
+            dropped["leaning_sides" if leaning else "no_contact"] += 1
     found.sort(key=lambda item: -item[0])
     return [g for _, g in found[:MAX_DEPTH_GRASPS]]
 

@@ -7,7 +7,8 @@ where it has one. Randomness (scan noise) comes from ``np.random.default_rng(see
 ``spur_gear`` / ``helical_gear`` / ``bevel_gear``
     Teeth with round tips (a circular arc, no flat land) and straight flanks, a bore. A
     helical gear twists the profile along its width; a bevel gear shrinks it (conical teeth:
-    its only parallel faces are the bore's).
+    its only parallel faces are the bore's) and stands on a hub, or flat on its teeth's
+    wide ends.
 ``cone``
     A truncated cone (a full one with ``top_radius=0``).
 ``mug``
@@ -169,13 +170,36 @@ def helical_gear(
 
 
 def bevel_gear(
-    teeth: int = 24, module: float = 2.5, width: float = 12.0, taper: float = 0.6, bore=10.0
+    teeth: int = 24,
+    module: float = 2.5,
+    width: float = 12.0,
+    taper: float = 0.6,
+    bore: float = 10.0,
+    hub: float = 8.0,
 ) -> trimesh.Trimesh:
-    """Return a bevel gear: the profile shrinking to ``taper`` of its size at the top, mm."""
+    """Return a bevel gear: the profile shrinking to ``taper`` of its size at the top, mm.
+
+    With ``hub > 0`` it stands on a hub of that height (half the root diameter across), as
+    bevel gears are made: the teeth's wide ends are then clear of the table. With
+    ``hub=0`` its teeth start at the table.
+    """
     hole = _circle(bore / 2) if bore > 0 else None
     heights = np.linspace(0.0, width, 7)
     scales = 1.0 - (1.0 - taper) * heights / width
-    return _loft(gear_profile(teeth, module), hole, heights, scales=scales)
+    gear = _loft(gear_profile(teeth, module), hole, heights + hub, scales=scales)
+    if hub <= 0:
+        return gear
+    import manifold3d
+
+    r_root = module * (teeth - 2.5) / 2
+    collar = _loft(_circle(r_root / 2, 48), hole, [0.0, hub + 1.0])
+    union = manifold3d.Manifold.batch_boolean(
+        [_manifold(gear), _manifold(collar)], manifold3d.OpType.Add
+    )
+    out = union.to_mesh64()
+    return trimesh.Trimesh(
+        np.asarray(out.vert_properties)[:, :3], np.asarray(out.tri_verts), process=True
+    )
 
 
 def cone(
@@ -385,6 +409,7 @@ def generated_parts(seed: int = 0) -> dict:
         "spur-gear-15": spur_gear(15, module=2.5, width=12.0),
         "helical-gear-20": helical_gear(20),
         "bevel-gear-24": bevel_gear(24),
+        "bevel-gear-flat-back": bevel_gear(24, hub=0.0),
         "cone": cone(),
         "full-cone": cone(top_radius=0.0),
         "mug": mug(),

@@ -139,8 +139,8 @@ def test_pad_never_presses_its_edge_into_a_rising_side():
     # a cone standing on its base leans away from the pads everywhere above the table
     _, _, search = _search(shapes.cone(), contact="always")
     assert len(search) == 0
-    assert search.dropped["no_contact"] > 0
-    assert "no contact" in search.why()
+    assert search.dropped["leaning_sides"] > 0
+    assert "lean away from the pads" in search.why()
 
 
 def test_depth_grasp_slides_up_the_pad():
