@@ -1,14 +1,17 @@
 """Benchmark: a part from its file to ranked grasps (load, pose, grasps, epsilon, holding, rank).
 
 Runs over the workpiece spectrum, the real meshes in tests/data/meshes and larger meshes made
-by subdividing some of them (about 14k to 62k faces). Prints JSON: per part its faces, the
-best wall time over repeats of the whole grasp stage and its steps, and the grasps found and
-holding; and over every grasp the median and 90th percentile milliseconds of the epsilon
+by subdividing some of them (about 14k to 62k faces), the real CAD parts in tests/data/real
+and generated gears, cones, mugs, scans and assemblies (a scanned mug of about 44k faces
+among them). Prints JSON: per part its faces, the best wall time over repeats of the whole
+grasp stage and its steps, the grasps found and holding, and whether the depth-map contact
+search ran; and over every grasp the median and 90th percentile milliseconds of the epsilon
 bracket and of the holding check (after the conic program's first compilation).
 Targets on a 2-core machine: <= 1 s per part at 20k faces, <= 3 s at 50k; epsilon <= 10 ms
-and holding <= 5 ms median per grasp.
+and holding <= 5 ms median per grasp. ``contact`` is the depth-map search's mode: "auto"
+(as plans run it: when the fast path finds no grasp that holds) or "always" (on every part).
 
-    python experiments/bench_grasps.py [repeats]
+    python experiments/bench_grasps.py [repeats] [auto|always]
 """
 
 import json
@@ -19,10 +22,12 @@ import time
 from pathlib import Path
 
 import numpy as np
+import trimesh
 from bench_candidates import MESHES, REAL, large_meshes
 from machine import machine
 
 from fingerplan.configurations import configurations
+from fingerplan.geometry import shapes
 from fingerplan.geometry.spectrum import write_spectrum
 from fingerplan.model import Settings, load_gripper, load_kit
 from fingerplan.pipeline import as_task, grasp_stage, width_range
@@ -33,12 +38,29 @@ GRIPPER, KIT = load_gripper("schunk-egl-90"), load_kit("wbk-paper")
 WIDTHS = width_range(configurations(KIT, GRIPPER).valid, GRIPPER)
 
 
-def bench(name, path, units, repeats, per_grasp):
+CAD = Path(__file__).resolve().parents[1] / "tests" / "data" / "real"
+
+
+def generated(directory):
+    """Write the generated parts as OBJ files (full precision); yield ``(name, path)``."""
+    parts = dict(shapes.generated_parts(seed=0))
+    mug = shapes.mug()
+    vertices, faces = trimesh.remesh.subdivide_to_size(mug.vertices, mug.faces, 6.0)
+    parts["scanned-mug-44k"] = shapes._jitter(trimesh.Trimesh(vertices, faces), 0.05, 0)
+    for name, mesh in parts.items():
+        path = directory / f"{name}.obj"
+        mesh.export(path, digits=15)
+        yield name, path
+
+
+def bench(name, path, units, repeats, per_grasp, contact="auto"):
     settings = Settings(units=units)
     best, result = None, None
     for _ in range(repeats):
         start = time.perf_counter()
-        result = grasp_stage(as_task(path), GRIPPER, KIT.tip.pad_size, WIDTHS, settings)
+        result = grasp_stage(
+            as_task(path), GRIPPER, KIT.tip.pad_size, WIDTHS, settings, contact=contact
+        )
         took = time.perf_counter() - start
         best = took if best is None else min(best, took)
     if result.status == "ok":
@@ -64,22 +86,30 @@ def bench(name, path, units, repeats, per_grasp):
         "grasps_found": result.counts.get("found", 0),
         "grasps_hold": result.counts.get("hold", 0),
         "ranked": len(result.grasps),
+        "depth_grasps": sum(r.grasp.method == "depth" for r in result.grasps),
         "reason": result.reason,
     }
 
 
 def main():
     repeats = int(sys.argv[1]) if len(sys.argv) > 1 else 3
+    contact = sys.argv[2] if len(sys.argv) > 2 else "auto"
     per_grasp = {"epsilon": [], "holding": []}
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
+        (tmp / "generated").mkdir()
         for path in write_spectrum(tmp / "spectrum"):
-            rows.append(bench(path.stem, path, "mm", repeats, per_grasp))
+            rows.append(bench(path.stem, path, "mm", repeats, per_grasp, contact))
         for file, units in REAL.items():
-            rows.append(bench(file, MESHES / file, units, repeats, per_grasp))
+            rows.append(bench(file, MESHES / file, units, repeats, per_grasp, contact))
         for name, path, units in large_meshes(tmp):
-            rows.append(bench(name, path, units, repeats, per_grasp))
+            rows.append(bench(name, path, units, repeats, per_grasp, contact))
+        for path in sorted(CAD.glob("*.*")):
+            if path.suffix in (".stl", ".obj"):
+                rows.append(bench(path.stem, path, "mm", repeats, per_grasp, contact))
+        for name, path in generated(tmp / "generated"):
+            rows.append(bench(name, path, "mm", repeats, per_grasp, contact))
 
     def stats(values):
         return {
@@ -96,6 +126,7 @@ def main():
                 "benchmark": "grasps",
                 "machine": machine(),
                 "repeats": repeats,
+                "contact": contact,
                 "results": rows,
                 "per_grasp": {k: stats(v) for k, v in per_grasp.items()},
                 "max_seconds_up_to_20k_faces": max(at_20k),

@@ -202,6 +202,8 @@ def grasp_stage(
     pad_size,
     widths: tuple[float, float],
     settings: Settings,
+    *,
+    contact: str = "auto",
 ) -> PartGrasps:
     """Load a part, find its resting pose, its grasps and their quality, and rank them.
 
@@ -215,6 +217,9 @@ def grasp_stage(
     widths : (float, float)
         Grasp widths the kit can reach with this gripper, mm.
     settings : Settings
+    contact : {"auto", "always", "never"}
+        When the depth-map contact search runs (:func:`find_grasps`); with ``"auto"`` it
+        runs again, with ``"always"``, when none of the fast path's grasps holds.
 
     Returns
     -------
@@ -279,7 +284,7 @@ def grasp_stage(
         contact_tolerance=settings.contact_tolerance,
         grip=settings.grip,
     )
-    search = find_grasps(part, pose, pad_size, **options)
+    search = find_grasps(part, pose, pad_size, contact=contact, **options)
     seconds["grasps"] = time.perf_counter() - t2
     com_rest = pose.to_rest(part.center_of_mass[None])[0]
 
@@ -294,7 +299,7 @@ def grasp_stage(
         return out
 
     held = holding(search.grasps)
-    if not held and not search.settings["depth_search"]:
+    if not held and contact == "auto" and not search.settings["depth_search"]:
         # the fast path's grasps all fail: let the pads find what they touch anywhere
         t3 = time.perf_counter()
         search = find_grasps(

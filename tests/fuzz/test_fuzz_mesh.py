@@ -17,7 +17,8 @@ import trimesh
 from hypothesis import example, given
 from hypothesis import strategies as st
 
-from fingerplan.geometry.mesh import Part, PartError, load_part
+from fingerplan.geometry.mesh import Part, PartError, load_part, load_parts
+from fingerplan.geometry.pose import pick_pose, stable_poses
 from fingerplan.model import Settings, load_gripper
 from fingerplan.pipeline import PartTask, grasp_stage
 
@@ -357,6 +358,48 @@ def test_loaded_corrupt_parts_give_a_stage_result(edits):
 
 
 GRIPPER = load_gripper("schunk-egl-90")
+
+
+# -- several shells, open seams, every stable pose --------------------------------------------
+
+
+@fuzz_settings(60)
+@given(
+    boxes=st.lists(
+        st.tuples(
+            st.floats(0.5, 30.0),
+            st.floats(0.5, 30.0),
+            st.floats(0.5, 30.0),
+            st.floats(-20.0, 20.0),
+            st.floats(-20.0, 20.0),
+            st.floats(-20.0, 20.0),
+        ),
+        min_size=1,
+        max_size=5,
+    ),
+    drop=st.lists(st.integers(0, 59), max_size=3),
+    nudge=st.floats(0.0, 0.2),
+    split=st.booleans(),
+)
+def test_random_assemblies_and_seams(boxes, drop, nudge, split):
+    # boxes touching, overlapping, nested or apart; faces removed, corners nudged apart
+    meshes = [
+        trimesh.creation.box((x, y, z)).apply_translation([u, v, w]) for x, y, z, u, v, w in boxes
+    ]
+    mesh = trimesh.util.concatenate(meshes)
+    faces = np.delete(mesh.faces, [d % len(mesh.faces) for d in drop], axis=0)
+    vertices = mesh.vertices.copy()
+    vertices[: len(vertices) // 3] += nudge
+    raw = trimesh.Trimesh(vertices, faces, process=False)
+    result = outcome("assemblies and seams", load_parts, raw, split=split)
+    if not isinstance(result, PartError):
+        for part in result:
+            assert part.mesh.is_watertight and part.volume > 0
+            poses = outcome("assemblies: poses", stable_poses, part)
+            if not isinstance(poses, PartError):
+                assert poses and poses[0].index == 0
+                error = outcome("assemblies: pose out of range", pick_pose, part, len(poses), poses)
+                assert isinstance(error, PartError) and error.reason == "bad_pose"
 
 
 # -- regressions ----------------------------------------------------------------------------
