@@ -221,7 +221,7 @@ def stable_pose(part: Part, *, min_contact_fraction: float | None = None) -> Pos
         ``reason="no_stable_pose"`` when no support face is stable; give the pose with
         :func:`pose_from_matrix` instead.
     """
-    return stable_poses(part)[0]
+    return stable_poses(part, limit=1)[0]
 
 
 def stable_poses(part: Part, *, limit: int = MAX_CANDIDATES) -> tuple:
@@ -373,6 +373,10 @@ ROCK_DEG = 5.0
 """Hull facets within this angle of a stable facet, connected to it, are the rough face it
 belongs to (a scanned or cast face: many facets a few degrees apart)."""
 
+MAX_ROCKING = 64
+"""Stable facets examined for a rough face, the most probable first (a rough face's facets
+hold its probability; a finely faceted sphere's thousands of facets each hold little)."""
+
 ROCK_FACTOR = 3.0
 """A rough face counts as one support when tipping off it takes this many times more than
 the part rocks on it (a curved face, a cylinder lying on its side, rolls instead)."""
@@ -391,6 +395,7 @@ def _rocking(hull, labels, normals, com, heights, distance, tilt, probability, a
     changed in place.
     """
     stable = np.flatnonzero(allowed)
+    stable = stable[np.lexsort((stable, -probability[stable]))][:MAX_ROCKING]
     n_facets = len(normals)
     pairs = labels[np.asarray(hull.face_adjacency)]
     pairs = pairs[pairs[:, 0] != pairs[:, 1]]
@@ -422,11 +427,15 @@ def _rocking(hull, labels, normals, com, heights, distance, tilt, probability, a
         faces = np.concatenate([faces_of[starts[m] : starts[m + 1]] for m in members])
         basis = _plane_basis(normals[s])
         flat = corners[faces].reshape(-1, 3) @ basis.T
+        foot = com @ basis.T
+        # no outline reaches further than its furthest corner: skip hopeless faces early
+        reach = float(np.linalg.norm(flat - foot, axis=1).max())
+        if np.degrees(np.arctan2(reach, heights[s])) <= max(ROCK_FACTOR * spread, tilt[s]):
+            continue
         try:
             outline = ConvexHull(flat)
         except (QhullError, ValueError):
             continue
-        foot = com @ basis.T
         inside = float(-(outline.equations[:, :2] @ foot + outline.equations[:, 2]).max())
         rough_tilt = float(np.degrees(np.arctan2(inside, heights[s])))
         if rough_tilt > ROCK_FACTOR * spread and rough_tilt > tilt[s]:
