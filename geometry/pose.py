@@ -41,7 +41,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import breadth_first_order
 from scipy.spatial import ConvexHull, QhullError, cKDTree
 
 from .mesh import Part, PartError
@@ -373,7 +372,7 @@ ROCK_DEG = 5.0
 """Hull facets within this angle of a stable facet, connected to it, are the rough face it
 belongs to (a scanned or cast face: many facets a few degrees apart)."""
 
-MAX_ROCKING = 64
+MAX_ROCKING = 32
 """Stable facets examined for a rough face, the most probable first (a rough face's facets
 hold its probability; a finely faceted sphere's thousands of facets each hold little)."""
 
@@ -404,22 +403,28 @@ def _rocking(hull, labels, normals, com, heights, distance, tilt, probability, a
     graph = coo_matrix(
         (np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n_facets, n_facets)
     ).tocsr()
-    graph = graph + graph.T
-    cos_rock = np.cos(np.radians(ROCK_DEG))
+    graph = (graph + graph.T).tocsr()
+    chord = 2 * np.sin(np.radians(ROCK_DEG) / 2)
+    nearby = cKDTree(normals).query_ball_point(normals[stable], chord)
     corners = np.asarray(hull.vertices)[np.asarray(hull.faces)]
     faces_of = np.argsort(labels, kind="stable")
     starts = np.searchsorted(labels[faces_of], np.arange(n_facets + 1))
     found = []
-    for s in stable:
-        close = np.flatnonzero(normals @ normals[s] >= cos_rock)
+    for s, close in zip(stable, nearby, strict=True):
         if len(close) < 2:
             continue
-        local = int(np.searchsorted(close, s))
-        members = close[
-            breadth_first_order(
-                graph[close][:, close], local, directed=False, return_predecessors=False
-            )
-        ]
+        # the facets within the rocking angle connected to s (a breadth-first walk)
+        allowed_set = set(close)
+        members_list, queue, seen = [], [int(s)], {int(s)}
+        while queue:
+            f = queue.pop()
+            members_list.append(f)
+            for g in graph.indices[graph.indptr[f] : graph.indptr[f + 1]]:
+                g = int(g)
+                if g in allowed_set and g not in seen:
+                    seen.add(g)
+                    queue.append(g)
+        members = np.array(sorted(members_list))
         if len(members) < 2:
             continue
         cosines = np.clip(normals[members] @ normals[s], -1.0, 1.0)
@@ -540,11 +545,10 @@ def _edge_neighbours(hull) -> np.ndarray:
     faces = np.asarray(hull.faces)
     n = len(faces)
     edges = np.stack([faces, np.roll(faces, -1, axis=1)], axis=2).reshape(-1, 2)
-    key = np.sort(edges, axis=1)
-    _, inverse = np.unique(key, axis=0, return_inverse=True)
-    inverse = inverse.reshape(-1)
-    order = np.argsort(inverse, kind="stable")
-    pair = inverse[order][1:] == inverse[order][:-1]
+    ends = np.sort(edges, axis=1).astype(np.int64)
+    key = ends[:, 0] * (int(faces.max()) + 1) + ends[:, 1]
+    order = np.argsort(key, kind="stable")
+    pair = key[order][1:] == key[order][:-1]
     neighbour = np.full(3 * n, -1, dtype=np.int64)
     left, right = order[:-1][pair], order[1:][pair]
     neighbour[left] = right // 3
