@@ -155,7 +155,7 @@ SMALL_PART_MM = 12.0
 """A part without grasps whose resting extents all stay below this (half the wbk pad) is
 reported as too small."""
 
-MAX_DEPTH_GRASPS = 24
+MAX_DEPTH_GRASPS = 8
 """Depth-map grasps kept per part, those with the widest contact."""
 
 MAX_HULL_AXES = 8
@@ -1335,6 +1335,14 @@ def _depth_patches(min_area, points, planes, axis, min_length, cell):
         if len(points[side]) == 0:
             return None
         corners, dim = hull_corners(points[side], cell)
+        if dim == 2 and len(corners) > 4:
+            # corners that barely bend the hull go (inside it: the model stays safe), as
+            # for flat grasps' contact polygons
+            simple = shapely.Polygon(corners).simplify(
+                CORNER_TOLERANCE * RASTER_CELLS_PER_PAD * cell
+            )
+            if simple.geom_type == "Polygon" and not simple.is_empty:
+                corners = np.asarray(simple.exterior.coords)[:-1]
         if dim == 2:
             x, y = corners[:, 0], corners[:, 1]
             area = 0.5 * abs(float(np.dot(x, np.roll(y, 1)) - np.dot(y, np.roll(x, 1))))
