@@ -283,6 +283,7 @@ def grasp_stage(
         min_pad_bottom=settings.table_clearance,
         contact_tolerance=settings.contact_tolerance,
         grip=settings.grip,
+        clearance=settings.part_clearance,
     )
     search = find_grasps(part, pose, pad_size, contact=contact, **options)
     seconds["grasps"] = time.perf_counter() - t2
@@ -432,6 +433,7 @@ def place(chains, frame, gripper, settings, collide=False) -> Placement:
         table_clearance=settings.table_clearance,
         housing_clearance=settings.housing_clearance,
         contact_tolerance=settings.contact_tolerance,
+        part_clearance=settings.part_clearance,
         safety=settings.safety,
         collide=collide,
     )
