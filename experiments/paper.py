@@ -32,7 +32,7 @@ import numpy as np
 import fingerplan as fp
 from fingerplan.geometry.spectrum import spectrum_part
 from fingerplan.model import count_sequences, enumerate_sequences
-from fingerplan.model.utility import CRITERIA, DEFAULT_WEIGHTS, ScoreRanges, level
+from fingerplan.model.utility import DEFAULT_WEIGHTS, PAPER_CRITERIA, ScoreRanges, level
 
 PAPER_HARDWARE = "Lenovo Thinkpad T14, Intel Core i7-1165G7, 16 GB RAM, Microsoft Windows 10"
 
@@ -96,22 +96,24 @@ def combinations() -> list:
 def table1() -> dict:
     """Score Table 1 with our weights and levels."""
     weights = fp.Weights(dict(DEFAULT_WEIGHTS))
+    # The paper scores its five criteria; grasp quality, ours, weighs 0 in its weights.
     scores = np.array(PAPER_TABLE1["scores"])
-    partial = scores * weights.vector()
+    vector = np.array([weights.values[c] for c in PAPER_CRITERIA])
+    partial = scores * vector
     totals = weights.total(scores)
     ranking = (np.argsort(np.argsort(-totals, kind="stable"), kind="stable") + 1).tolist()
     ranges = ScoreRanges.of(fp.load_gripper("schunk-egl-90"), fp.load_kit("wbk-paper"))
     modules = PAPER_TABLE1["modules_per_finger"]
     return {
-        "criteria": list(CRITERIA),
-        "weights": {"paper": PAPER_TABLE1["weights"], "ours": weights.vector().tolist()},
+        "criteria": list(PAPER_CRITERIA),
+        "weights": {"paper": PAPER_TABLE1["weights"], "ours": vector.tolist()},
         "partial": {"paper": PAPER_TABLE1["partial"], "ours": np.round(partial, 4).tolist()},
         "totals": {"paper": PAPER_TABLE1["totals"], "ours": np.round(totals, 4).tolist()},
         "ranking": {"paper": PAPER_TABLE1["ranking"], "ours": ranking},
         "module_levels": {
             "modules_per_finger": modules,
             "range": list(ranges.modules),
-            "paper": [row[CRITERIA.index("modules")] for row in PAPER_TABLE1["scores"]],
+            "paper": [row[PAPER_CRITERIA.index("modules")] for row in PAPER_TABLE1["scores"]],
             "ours": level(modules, *ranges.modules).tolist(),
         },
     }

@@ -32,6 +32,7 @@ where its key is present, so plans written before the result existed still check
 
 from __future__ import annotations
 
+import functools
 import json
 from collections import Counter
 from collections.abc import Callable
@@ -200,6 +201,7 @@ def check_plan(plan, meshes=None, sample: int = 6, directory=None) -> list:
             if any(b.startswith(f"configuration {cid}:") for b in broken):
                 continue
             problems += _check_part(part, configs[cid], kit, gripper, settings, meshes, sample)
+            problems += _check_utility(part, configs[cid], len(names), gripper, settings)
         elif status in (PartStatus.UNGRIPPABLE, PartStatus.FAILED):
             if not part.get("reason"):
                 problems.append(f"{where}: {status} without a reason")
@@ -310,20 +312,133 @@ def _check_part(part, config, kit, gripper, settings, meshes, sample) -> list:
     return problems
 
 
+def _check_utility(part, config, n_parts: int, gripper, settings) -> list:
+    """Check a gripped part's flexibility and grasp-quality levels and its weighted total.
+
+    Flexibility follows from the parts its configuration grips, grasp quality from the
+    grasp's epsilon and required force (:func:`~fingerplan.model.utility.quality_level`,
+    at either end of plan.json's rounding), the total from the settings' weights.
+    """
+    from fingerplan.model.utility import flexibility_levels, quality_level
+
+    where = f"part {part['name']}"
+    utility = part.get("utility")
+    if not isinstance(utility, dict) or not isinstance(utility.get("scores"), dict):
+        return [f"{where}: gripped without utility scores"]
+    scores, weights = utility["scores"], settings.get("weights", {})
+    problems = []
+    served = len(config["parts"])
+    if scores.get("flexibility") != int(flexibility_levels(n_parts)[min(served, n_parts)]):
+        problems.append(
+            f"{where}: flexibility {scores.get('flexibility')} is not the level of "
+            f"{served} of {n_parts} parts"
+        )
+    if "grasp_quality" in scores:
+        grasp = part.get("grasp", {})
+        lower = float(grasp.get("epsilon", {}).get("lower", 0.0))
+        force = grasp.get("required_force")
+        force = np.inf if force is None else float(force)
+        mu = float(settings.get("mu", 0.3))
+        levels = {
+            int(quality_level(e, f, mu, gripper.force_max))
+            for e in (lower - 1e-9, lower, lower + 1e-9)
+            for f in (force - 1e-6, force, force + 1e-6)
+        }
+        if scores["grasp_quality"] not in levels:
+            problems.append(
+                f"{where}: grasp quality {scores['grasp_quality']} does not follow from its "
+                f"epsilon {lower} and required force {force} N (level {min(levels)})"
+            )
+    unknown = sorted(set(scores) - set(weights)) if weights else []
+    if unknown:
+        problems.append(f"{where}: scores {unknown} have no weight in the settings")
+    elif weights:
+        total = sum(float(weights[c]) * float(v) for c, v in scores.items())
+        if abs(total - float(utility.get("total", -1.0))) > TOL:
+            problems.append(
+                f"{where}: utility {utility.get('total')} is not the weighted sum of its "
+                f"scores ({total:.6f})"
+            )
+    return problems
+
+
 def _mesh(part, settings, meshes):
     if meshes is not None:
         return meshes.get(part["name"])
+    loaded = _part_file(part, settings)
+    return None if loaded is None else loaded.mesh
+
+
+def _part_file(part, settings):
+    """Load a part's file as the planner did (its body, for a split file), or None."""
     path = Path(part.get("file") or "")
     if not path.is_file():
         return None
-    from fingerplan.geometry.mesh import load_part
+    body = part.get("body")
+    options = (
+        settings.get("units", "mm"),
+        float(settings.get("density", 2.7)),
+        int(settings.get("max_faces", 200_000)),
+        None if body is None else int(body),
+    )
+    return _load_part_file(str(path.resolve()), path.stat().st_mtime_ns, *options)
+
+
+@functools.lru_cache(maxsize=4)
+def _load_part_file(path: str, _mtime: int, units: str, density: float, max_faces: int, body):
+    from fingerplan.geometry.mesh import load_part, load_parts
 
     try:
-        return load_part(
-            path, units=settings.get("units", "mm"), density=settings.get("density", 2.7)
-        ).mesh
+        if body is None:
+            return load_part(path, units=units, density=density, max_faces=max_faces)
+        bodies = load_parts(path, units=units, density=density, max_faces=max_faces)
+        return bodies[body] if 0 <= body < len(bodies) else None
     except FingerplanError:
         return None
+
+
+POSE_TOL = 1e-5
+"""Tolerance on a re-derived resting pose's matrix entries (plan.json rounds to 1e-6)."""
+
+
+def _check_stable_pose(part: dict, context: CheckContext) -> list:
+    """Re-derive the stable pose a part is presented in from its file: number, matrix, tilt.
+
+    The part's ``pose`` must be stable pose ``index`` of its file (most stable first), within
+    the ``among`` the plan chose from, with that tilt angle and probability.
+    """
+    entry = part["stable_pose"]
+    index, among = entry.get("index"), entry.get("among")
+    if not isinstance(index, int) or not isinstance(among, int) or not 0 <= index:
+        return [f"stable pose {entry} is not a pose number"]
+    if among > 1 and index >= among:
+        return [f"stable pose {index} is not among the {among} most stable the plan chose from"]
+    if part.get("status") != PartStatus.GRIPPED or context.meshes is not None:
+        return []
+    loaded = _part_file(part, context.plan["settings"])
+    if loaded is None:
+        return []
+    from fingerplan.geometry.pose import stable_poses
+
+    try:
+        poses = stable_poses(loaded, limit=index + 1)
+    except FingerplanError as error:
+        return [f"its file has no stable pose: {error.message}"]
+    if index >= len(poses):
+        return [f"its file has {len(poses)} stable poses, not a pose {index}"]
+    pose = poses[index]
+    problems = []
+    if not np.allclose(pose.part_to_rest, np.asarray(part.get("pose"), float), atol=POSE_TOL):
+        problems.append(f"its pose is not stable pose {index} of its file")
+    if abs(pose.tilt_angle_deg - float(entry.get("tilt_angle_deg", -1.0))) > POSE_TOL:
+        problems.append(f"stable pose {index} tilts {pose.tilt_angle_deg:.6f} deg, not so")
+    stated = entry.get("probability")
+    if stated is not None and abs(pose.probability - float(stated)) > POSE_TOL:
+        problems.append(f"stable pose {index} has probability {pose.probability:.6f}, not so")
+    return problems
+
+
+PART_CHECKS["stable_pose"] = _check_stable_pose
 
 
 def _grid(box, n):
@@ -352,11 +467,17 @@ def _check_mesh(where, mesh, transform, right, part, config, settings, sample) -
     grow = clearance - extra if clearance > 0 else -tolerance
     jaw, pre = float(part["jaw_x"]), float(part["pre_grasp_jaw_x"])
     pad_x = {p["finger"]: float(p["center"][0]) for p in part["pads"]}
+    # The face of each finger's boxes in the pad plane: the right pad faces -x (its boxes'
+    # xmin, column 0) or, for an inside grip, +x (xmax, column 1); the left the other way.
+    outward = any(p["finger"] == "right" and p["normal"][0] > 0 for p in part["pads"])
+    face = {"right": 1 if outward else 0, "left": 0 if outward else 1}
     top = vertices[:, 2].min()
-    # The boxes at the grasp, swept in closing, and swept in the descent from above.
+    # The boxes at the grasp, swept in closing (opening, for an inside grip), and swept in
+    # the descent from above.
     at_grasp = right.copy()
     closing = at_grasp.copy()
-    closing[:, 1] += pre - jaw
+    closing[:, 0] += min(0.0, pre - jaw)
+    closing[:, 1] += max(0.0, pre - jaw)
     descent = right.copy()
     descent[:, :2] += pre - jaw
     descent[:, 4] = np.minimum(descent[:, 4], top - 1.0)
@@ -370,10 +491,13 @@ def _check_mesh(where, mesh, transform, right, part, config, settings, sample) -
         inner = both.copy()
         inner[:, ::2] -= grow
         inner[:, 1::2] += grow
-        right_flush = np.abs(both[:, 0] - (pad_x["right"] + shift)) <= TOL
-        left_flush = np.abs(both[:, 1] - (pad_x["left"] - shift)) <= TOL
-        inner[right_flush, 0] = both[right_flush, 0] + tolerance
-        inner[left_flush, 1] = both[left_flush, 1] - tolerance
+        n = len(boxes)
+        for side, rows, offset in (("right", slice(0, n), shift), ("left", slice(n, None), -shift)):
+            col = face[side]
+            flush = np.zeros(len(both), dtype=bool)
+            flush[rows] = np.abs(both[rows, col] - (pad_x[side] + offset)) <= TOL
+            # past the pad plane by the tolerance, towards the part
+            inner[flush, col] = both[flush, col] + (tolerance if col == 0 else -tolerance)
         for k, box in enumerate(inner):
             lo, hi = box[::2], box[1::2]
             inside = np.all((vertices > lo) & (vertices < hi), axis=1)

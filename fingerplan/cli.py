@@ -149,14 +149,39 @@ def _add_part_options(p) -> None:
     p.add_argument(
         "--safety", type=float, default=_defaults().safety, help="factor on the part's weight"
     )
+    from fingerplan.model.settings import GRIPS
+
+    p.add_argument(
+        "--grip",
+        default=_defaults().grip,
+        choices=list(GRIPS),
+        help="outside grips (pads facing each other, the paper's), inside grips (pads facing "
+        "outwards into a bore or between inner walls, jaws opening to grip), or both",
+    )
+
+
+def _add_split_option(p) -> None:
+    p.add_argument(
+        "--split",
+        action="store_true",
+        help="plan each separate body of a file as its own part, named FILE#1, FILE#2, ... "
+        "(by default a file of bodies more than 0.05 mm apart is refused)",
+    )
+
+
+def _add_pose_option(p, what: str) -> None:
+    p.add_argument(
+        "--pose",
+        metavar="N|MATRIX",
+        help=f"{what}: stable pose number N (0: the most stable, see 'grasps --json'), or a "
+        "4 x 4 file->rest matrix (JSON, inline or in a file)",
+    )
 
 
 def _add_solver_options(p, time_help: str) -> None:
     p.add_argument("--time-limit", type=float, default=_defaults().time_limit, help=time_help)
     p.add_argument("--workers", type=int, default=_defaults().workers, help="CP-SAT search workers")
-    p.add_argument(
-        "--seed", type=int, default=_defaults().seed, help="seed of every random choice"
-    )
+    p.add_argument("--seed", type=int, default=_defaults().seed, help="seed of every random choice")
 
 
 def _add_plan_options(p) -> None:
@@ -167,7 +192,20 @@ def _add_plan_options(p) -> None:
     p.add_argument("--kit", default=DEFAULT_KIT, help="kit name or .toml path")
     _add_part_options(p)
     p.add_argument("--top", type=int, default=_defaults().top_grasps, help="grasps kept per part")
-    p.add_argument("--weights", default=None, help="utility weights, e.g. projection=0.3,...")
+    p.add_argument(
+        "--poses",
+        type=int,
+        default=_defaults().poses,
+        metavar="K",
+        help="let the plan choose, per part, among its K most stable resting poses",
+    )
+    p.add_argument(
+        "--weights",
+        default=None,
+        help="utility weights: a preset (paper, robust) and/or criterion=weight,... e.g. "
+        "robust or projection=0.3,grasp_quality=0.1,... (criteria: finger_length, "
+        "flexibility, modules, cycle_time, projection, grasp_quality)",
+    )
     p.add_argument(
         "--max-configs",
         type=int,
@@ -219,6 +257,8 @@ def _settings(args):
         "seed": getattr(args, "seed", _defaults().seed),
         "inserts": getattr(args, "inserts", _defaults().inserts),
         "insert_margin": getattr(args, "insert_margin", _defaults().insert_margin),
+        "grip": getattr(args, "grip", _defaults().grip),
+        "poses": getattr(args, "poses", _defaults().poses),
     }
     weights = getattr(args, "weights", None)
     if weights is not None:
@@ -226,10 +266,18 @@ def _settings(args):
     return _defaults().replace(**given)
 
 
+def _pose_index(args) -> int | None:
+    """Read ``--pose N``: a stable pose number, or None when ``--pose`` is not a number."""
+    text = (getattr(args, "pose", None) or "").strip()
+    if text.lstrip("-").isdigit():
+        return int(text)
+    return None
+
+
 def _pose(args):
     """Read ``--pose``: a 4 x 4 file -> resting frame matrix as JSON, inline or in a file."""
     text = getattr(args, "pose", None)
-    if not text:
+    if not text or _pose_index(args) is not None:
         return None
     import numpy as np
 
@@ -299,13 +347,24 @@ def cmd_grasps(args) -> int:
     """Find where a part can be gripped, and how well."""
     from fingerplan.single import find_part_grasps
 
-    result = find_part_grasps(args.part, args.gripper, args.kit, _settings(args), _pose(args))
-    data = _grasps_dict(result, args.top)
+    found = find_part_grasps(
+        args.part,
+        args.gripper,
+        args.kit,
+        _settings(args),
+        _pose(args),
+        pose_index=_pose_index(args),
+        split=args.split,
+        all_poses=True,
+    )
+    results = found if args.split else (found,)
+    data = [_grasps_dict(result, args.top) for result in results]
     if args.json:
-        _print_json(data)
+        _print_json(data if args.split else data[0])
     else:
-        _print_grasps(data)
-    return EXIT_OK if result.status == "ok" else EXIT_PARTIAL
+        for entry in data:
+            _print_grasps(entry)
+    return EXIT_OK if all(r.status == "ok" for r in results) else EXIT_PARTIAL
 
 
 def _grasps_dict(result, top) -> dict:
@@ -320,6 +379,8 @@ def _grasps_dict(result, top) -> dict:
         "warnings": list(result.warnings),
         "repairs": list(result.repairs),
     }
+    if result.body is not None:
+        out["body"] = result.body
     if result.pose is None:
         return out
     pose = result.pose
@@ -327,18 +388,51 @@ def _grasps_dict(result, top) -> dict:
         mass=round(result.mass, 6),
         center_of_mass=rounded(result.center_of_mass),
         resting_pose=rounded(pose.part_to_rest, 9),
+        pose_index=pose.index if not pose.given else None,
         tilt_angle_deg=round(pose.tilt_angle_deg, 4),
         torque_scale=round(result.torque_scale, 6),
         counts=dict(result.counts),
+        stable_poses=[_pose_json(p) for p in result.stable_poses],
     )
     grasps = []
     for ranked in result.grasps[:top]:
         placed = PlacedGrasp.of(
             ranked.grasp, ranked.quality, pose.rest_to_part, result.torque_scale
         )
-        grasps.append({**grasp_json(placed), "score": round(ranked.score, 9)})
+        entry = grasp_json(placed)
+        grasps.append(
+            {
+                **entry,
+                "method": placed.method,
+                "inside": placed.inside,
+                "score": round(ranked.score, 9),
+            }
+        )
     out["grasps"] = grasps
     return out
+
+
+def _pose_json(pose) -> dict:
+    """One stable pose for ``grasps --json``: number, support normal, tilt, probability."""
+    import math
+
+    import numpy as np
+
+    from fingerplan.plan import rounded
+
+    margin = None
+    for face in pose.candidates:
+        if np.allclose(face.normal, pose.support_normal, atol=1e-9):
+            margin = round(face.margin, 6)
+            break
+    return {
+        "index": pose.index,
+        "normal": rounded(pose.support_normal),
+        "tilt_angle_deg": round(pose.tilt_angle_deg, 4),
+        "probability": round(pose.probability, 6) if math.isfinite(pose.probability) else None,
+        "margin": margin,
+        "part_to_rest": rounded(pose.part_to_rest, 9),
+    }
 
 
 def _print_grasps(data) -> None:
@@ -348,10 +442,12 @@ def _print_grasps(data) -> None:
     if data["status"] != "ok":
         console.print(f"[bold]{data['part']}[/]: [red]{data['status']}[/]: {data['reason']}")
         return
+    number = "" if data.get("pose_index") is None else f"pose {data['pose_index']} of "
+    listed = len(data.get("stable_poses", []))
     console.print(
-        f"[bold]{data['part']}[/]: mass {data['mass'] * 1000:.1f} g, tilt angle "
-        f"{data['tilt_angle_deg']:.1f} deg, {data['counts']['found']} grasps found, "
-        f"{data['counts']['hold']} hold"
+        f"[bold]{data['part']}[/]: mass {data['mass'] * 1000:.1f} g, {number}{listed} stable "
+        f"poses, tilt angle {data['tilt_angle_deg']:.1f} deg, {data['counts']['found']} "
+        f"grasps found, {data['counts']['hold']} hold"
     )
     columns = ("#", "kind", "width mm", "epsilon lower", "epsilon upper", "force N")
     table = _table(
@@ -361,9 +457,10 @@ def _print_grasps(data) -> None:
     )
     for i, g in enumerate(data["grasps"], start=1):
         force = "-" if g["required_force"] is None else f"{g['required_force']:.1f}"
+        kind = g["kind"] + (" (depth)" if g["method"] == "depth" else "")
         table.add_row(
             str(i),
-            g["kind"],
+            kind + (" inside" if g["inside"] else ""),
             f"{g['width']:.2f}",
             f"{g['epsilon']['lower']:.4f}",
             f"{g['epsilon']['upper']:.4f}",
@@ -397,6 +494,7 @@ def cmd_plan(args) -> int:
 
         raise InputError("--reorder needs a schedule: --schedule FILE.csv", "--reorder")
     setup = _setup_table(args)
+    pose = _pose(args)
     with (
         stopping_on_sigint() as stop,
         _Progress(not _quiet(args), len(args.parts), "preparing parts") as bar,
@@ -413,6 +511,9 @@ def cmd_plan(args) -> int:
             stop=stop,
             setup=setup,
             setup_front=args.setup_front,
+            poses=None if pose is None else [pose] * len(args.parts),
+            split=args.split,
+            pose_index=_pose_index(args),
         )
     if schedule is not None:
         from fingerplan.schedule import plan_schedule
@@ -521,7 +622,18 @@ def _plan_rank(args) -> int:
 
     settings = _settings(args)
     pose = _pose(args)
-    results = [plan_part(part, args.gripper, args.kit, settings, pose) for part in args.parts]
+    results = []
+    for part in args.parts:
+        ranked = plan_part(
+            part,
+            args.gripper,
+            args.kit,
+            settings,
+            pose,
+            pose_index=_pose_index(args),
+            split=args.split,
+        )
+        results += list(ranked) if args.split else [ranked]
     if args.json:
         data = [r.to_dict(args.top) for r in results]
         text = json.dumps(data if len(data) > 1 else data[0], indent=2)
@@ -545,12 +657,11 @@ def _plan_rank(args) -> int:
             if not r.ranked:
                 console.print(f"  [red]nothing grips it[/]: {r.part.reason or r.refused_dependent}")
                 continue
-            table = _table(
-                None,
-                ("rank", "configuration", "utility", "length", "flex", "modules", "cycle", "proj"),
-            )
+            columns = ("rank", "configuration", "utility", "length", "flex", "modules", "cycle")
+            table = _table(None, (*columns, "proj", "quality", "epsilon", "force N"))
             for item in r.ranked[: args.top]:
                 s = item.scores
+                quality = item.variant.quality
                 table.add_row(
                     str(item.rank),
                     item.configuration.label,
@@ -560,6 +671,9 @@ def _plan_rank(args) -> int:
                     str(s["modules"]),
                     str(s["cycle_time"]),
                     str(s["projection"]),
+                    str(s["grasp_quality"]),
+                    f"{quality.epsilon_lower:.4f}",
+                    f"{quality.required_force:.1f}",
                 )
             console.print(table)
             refused = {k: v for k, v in r.refused_dependent.items() if v}
@@ -801,13 +915,15 @@ def _fill(name: str, p) -> None:
         p.add_argument("--kit", default=DEFAULT_KIT, help="kit (its pad and reach)")
         _add_part_options(p)
         p.add_argument("--json", action="store_true", help="print JSON")
-        p.add_argument("--pose", help="resting pose, a 4 x 4 file->rest matrix (JSON or a file)")
+        _add_pose_option(p, "the resting pose")
+        _add_split_option(p)
         p.set_defaults(func=cmd_grasps)
     elif name == "plan":
         p.add_argument("parts", nargs="+", metavar="PART", help="part files")
         _add_plan_options(p)
         p.add_argument("--rank", action="store_true", help="rank every configuration for each part")
-        p.add_argument("--pose", help="with --rank: the parts' resting pose, a 4 x 4 matrix")
+        _add_pose_option(p, "every part's resting pose")
+        _add_split_option(p)
         p.add_argument("--json", metavar="FILE", help="write plan.json there ('-': stdout)")
         p.add_argument(
             "--out", metavar="DIR", help="write plan.json, report.html, assembly sheets, renders"

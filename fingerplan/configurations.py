@@ -58,7 +58,7 @@ class ConfigurationSet:
         }
 
 
-def configurations(kit, gripper) -> ConfigurationSet:
+def configurations(kit, gripper, grip: str = "outside") -> ConfigurationSet:
     """Enumerate a kit's sequences and keep those a gripper accepts regardless of the part.
 
     Parameters
@@ -67,21 +67,24 @@ def configurations(kit, gripper) -> ConfigurationSet:
         A kit record, a built-in name or the path of a TOML file.
     gripper : Gripper or str
         Likewise.
+    grip : {"outside", "inside", "both"}
+        Which way the pads may face (``Settings.grip``): towards each other (the paper's),
+        outwards (inside grips), or either.
 
     Returns
     -------
     ConfigurationSet
-        Cached per kit and gripper contents within a process (most plans of a session
+        Cached per kit, gripper contents and grip within a process (most plans of a session
         share them); ``seconds`` is then the time of the look-up.
     """
     kit, gripper = load_kit(kit), load_gripper(gripper)
     start = time.perf_counter()
-    key = _fingerprint(kit, gripper)
+    key = (*_fingerprint(kit, gripper), grip)
     if key in _CACHE:
         return dataclasses.replace(_CACHE[key], seconds=time.perf_counter() - start)
     sequences = enumerate_sequences(kit)
     chains = forward_kinematics(sequences)
-    checks = check_chains(chains, gripper)
+    checks = check_chains(chains, gripper, grip=grip)
     valid = chains.subset(checks.valid)
     result = ConfigurationSet(kit, gripper, sequences, checks, valid, time.perf_counter() - start)
     if len(_CACHE) >= _CACHE_SIZE:

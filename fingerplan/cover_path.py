@@ -27,6 +27,7 @@ from fingerplan.results import (
     Plan,
     PlannedConfiguration,
     SolverReport,
+    StablePose,
     StageReport,
     UtilityScores,
 )
@@ -36,7 +37,7 @@ from fingerplan.solvers.settings import cover_settings
 from fingerplan.stop import StopRequest
 from fingerplan.verify import VERIFIERS, CandidatePool, VerifierChain
 
-__all__ = ["cover_data", "solve", "assemble"]
+__all__ = ["cover_data", "solve", "assemble", "stable_pose_of"]
 
 _FLEX = CRITERIA.index("flexibility")
 
@@ -60,12 +61,18 @@ def cover_data(stages, candidates, chains: Chains, settings: Settings) -> tuple[
     rows: list = []
     utility: list = []
     index: list = []
+    preference: list = []
     for p, cand in enumerate(candidates):
         if cand is None or len(cand) == 0:
             continue
         rows.append(np.stack([np.full(len(cand), p), cand.variant, cand.config], axis=1))
         utility.append(cand.scores @ partial)
         index.extend((p, r) for r in range(len(cand)))
+        # a part planned among several poses: the more stable wins a tie
+        among = stages[p].pose_among > 1
+        shown = [stages[p].presented(v.pose).pose for v in cand.variants]
+        rank = np.array([s.index if among and s else 0 for s in shown], dtype=np.int64)
+        preference.append(rank[cand.variant])
     n_parts = len(stages)
     sequences = tuple(
         tuple(int(m) for m in chains.sequences.modules[i, : chains.sequences.lengths[i]])
@@ -78,6 +85,7 @@ def cover_data(stages, candidates, chains: Chains, settings: Settings) -> tuple[
         utility=np.concatenate(utility) if utility else np.zeros(0, np.int64),
         flex_weight=int(weights[_FLEX]),
         flex_levels=flexibility_levels(n_parts),
+        preference=np.concatenate(preference) if any(p.any() for p in preference) else None,
     )
     return data, index
 
@@ -204,9 +212,10 @@ def missed_reason(stage: PartGrasps, cand: Candidates | None, refused: dict, lim
 
 def _grip(stage: PartGrasps, cand: Candidates, row: int, chains: Chains, frame, flex, weights):
     """Return the record of how candidate ``row`` holds the part, and its scene."""
-    assert stage.pose is not None and stage.vertices is not None
     chain = int(cand.config[row])
     variant = cand.variants[int(cand.variant[row])]
+    stage = stage.presented(variant.pose)
+    assert stage.pose is not None and stage.vertices is not None
     shift = np.eye(4)
     shift[:3, 3] = cand.part_shift[row]
     part_to_gripper = shift @ frame.rest_to_grasp @ stage.pose.part_to_rest
@@ -219,6 +228,8 @@ def _grip(stage: PartGrasps, cand: Candidates, row: int, chains: Chains, frame, 
     left = mirror_x(right)
     config = chains.sequences.configuration(chain)
     pad = chains.pad_center[chain]
+    # towards the other finger, or away from it for an inside grip
+    normal = tuple(int(v) for v in np.rint(chains.pad_normal[chain]))
     grip = Grip(
         mass=stage.mass,
         center_of_mass=stage.center_of_mass,
@@ -235,8 +246,8 @@ def _grip(stage: PartGrasps, cand: Candidates, row: int, chains: Chains, frame, 
         pre_grasp_jaw_x=float(cand.pre_jaw_x[row]),
         table_z=float(cand.table_z[row]),
         pads=(
-            Pad("right", np.array([jaw + pad[0], pad[1], pad[2]]), (-1, 0, 0)),
-            Pad("left", np.array([-(jaw + pad[0]), pad[1], pad[2]]), (1, 0, 0)),
+            Pad("right", np.array([jaw + pad[0], pad[1], pad[2]]), normal),
+            Pad("left", np.array([-(jaw + pad[0]), pad[1], pad[2]]), (-normal[0], *normal[1:])),
         ),
         right=tuple(ModuleBox(m, b) for m, b in zip(config.right_modules, right, strict=True)),
         left=tuple(ModuleBox(m, b) for m, b in zip(config.left_modules, left, strict=True)),
@@ -251,6 +262,14 @@ def _grip(stage: PartGrasps, cand: Candidates, row: int, chains: Chains, frame, 
         "table_z": float(cand.table_z[row]),
     }
     return grip, scene
+
+
+def stable_pose_of(stage: PartGrasps) -> StablePose | None:
+    """Return the stable pose a part is planned in, where it was chosen or given by number."""
+    pose = stage.pose
+    if pose is None or stage.pose_among < 1 or pose.given:
+        return None
+    return StablePose(pose.index, pose.tilt_angle_deg, pose.probability, stage.pose_among)
 
 
 def assemble(kit, gripper, settings, chains, stages, candidates, data, index, cover, chain):
@@ -270,7 +289,16 @@ def assemble(kit, gripper, settings, chains, stages, candidates, data, index, co
             status = PartStatus.FAILED if stage.status == "failed" else PartStatus.UNGRIPPABLE
             reason, reasons = missed_reason(stage, cand, refused.get(p, {}), limited)
             outcomes.append(
-                PartOutcome(stage.name, stage.source, status, reason, reasons, None, stage.warnings)
+                PartOutcome(
+                    stage.name,
+                    stage.source,
+                    status,
+                    reason,
+                    reasons,
+                    None,
+                    stage.warnings,
+                    body=stage.body,
+                )
             )
             continue
         _, row = index[picked[p]]
@@ -278,6 +306,7 @@ def assemble(kit, gripper, settings, chains, stages, candidates, data, index, co
         frame = chain.pool.frame(p, int(cand.variant[row]))
         level = data.flex_levels[len(served[config])]
         grip, scenes[stage.name] = _grip(stage, cand, row, chains, frame, level, settings.weights)
+        shown = stage.presented(cand.variants[int(cand.variant[row])].pose)
         outcomes.append(
             PartOutcome(
                 stage.name,
@@ -286,8 +315,10 @@ def assemble(kit, gripper, settings, chains, stages, candidates, data, index, co
                 "",
                 {},
                 ids[config],
-                stage.warnings,
+                shown.warnings,
                 grip,
+                body=stage.body,
+                stable_pose=stable_pose_of(shown),
             )
         )
     planned = []

@@ -29,6 +29,8 @@ def plan_family(
     stop: StopRequest | None = None,
     setup=None,
     setup_front: bool = False,
+    split: bool = False,
+    pose_index: int | None = None,
 ) -> Plan:
     """Plan the fewest finger configurations that grip a part family with the best utility.
 
@@ -61,6 +63,12 @@ def plan_family(
     setup_front : bool
         Also solve the front of total utility against setup time (a quarter of the time
         limit, at least 5 s; where the kit has a setup table).
+    split : bool
+        Plan each separate body of a file as its own part, named ``file#1``, ``file#2``, ...
+        (by default a file of bodies further apart than 0.05 mm fails with that hint).
+    pose_index : int, optional
+        Rest every part in its stable pose of this number (0: the most stable); a part
+        without one fails alone. ``settings.poses`` > 1 lets the cover choose instead.
 
     Returns
     -------
@@ -69,7 +77,14 @@ def plan_family(
     """
     problem = Problem.build(gripper, kit, settings, model, setup=setup)
     prepared = prepare(
-        problem, parts, executor=executor, poses=poses, stop=stop, progress=progress
+        problem,
+        parts,
+        executor=executor,
+        poses=poses,
+        stop=stop,
+        progress=progress,
+        split=split,
+        pose_index=pose_index,
     )
     goal = Cover(setup_front=setup_front)
     return plan(problem, prepared, goal, stop=stop, solver_progress=solver_progress)

@@ -12,7 +12,7 @@ from __future__ import annotations
 import functools
 import logging
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -21,7 +21,7 @@ from fingerplan.geometry.grasps import Grasp, clip_at, find_grasps, rank_grasps
 from fingerplan.geometry.kinematics import Chains
 from fingerplan.geometry.mesh import PartError, load_part, load_parts
 from fingerplan.geometry.placement import PLACEMENT_RULES, GraspFrame, Placement, place_part
-from fingerplan.geometry.pose import Pose, pick_pose, pose_from_matrix, stable_pose
+from fingerplan.geometry.pose import Pose, pick_pose, pose_from_matrix, stable_pose, stable_poses
 from fingerplan.model import FingerplanError, Gripper, InputError, Settings
 from fingerplan.model.constants import TOLERANCES
 from fingerplan.model.utility import CRITERIA, ScoreRanges
@@ -41,6 +41,7 @@ __all__ = [
     "variant_frame",
     "width_range",
     "as_task",
+    "split_task",
 ]
 
 log = logging.getLogger(__name__)
@@ -69,6 +70,9 @@ class PartTask:
     body : int or None
         For a file of several separate bodies: which one this part is (the order of
         :func:`~fingerplan.geometry.mesh.load_parts`); None loads the file as one part.
+    source_name : str
+        With ``body``: the name of the whole file's part (its stem), the bodies' own names
+        being ``name#1``, ``name#2``, ...
     """
 
     name: str
@@ -79,6 +83,7 @@ class PartTask:
     error: str = ""
     pose_index: int | None = None
     body: int | None = None
+    source_name: str = ""
 
 
 @dataclass(frozen=True, eq=False, slots=True)
@@ -117,6 +122,17 @@ class PartGrasps:
         ``found``, ``hold`` and the drop reasons of the grasp search.
     seconds : dict
         Per step.
+    body : int or None
+        Which body of its file the part is (``PartTask.body``).
+    pose_among : int
+        How many stable poses the part was planned among: 0 for the default (the most
+        stable) or a given matrix, 1 for a pose given by number, K for ``Settings.poses``.
+    alternatives : tuple of PartGrasps
+        The part in its other stable poses that have grasps (``Settings.poses`` > 1), each
+        with its own pose, mesh and grasps, more stable first; see :meth:`presented`.
+    stable_poses : tuple of Pose
+        Every stable pose of the part, most stable first, when asked for
+        (:func:`grasp_stage` with ``all_poses``); empty otherwise.
     """
 
     name: str
@@ -135,6 +151,19 @@ class PartGrasps:
     grasps: tuple = ()
     counts: dict = field(default_factory=dict)
     seconds: dict = field(default_factory=dict)
+    body: int | None = None
+    pose_among: int = 0
+    alternatives: tuple = ()
+    stable_poses: tuple = ()
+
+    @property
+    def presentations(self) -> tuple:
+        """The part in each pose it may be planned in: itself, then its alternatives."""
+        return (self, *self.alternatives)
+
+    def presented(self, pose: int) -> PartGrasps:
+        """Return the part in presentation ``pose`` (0: itself; see :attr:`presentations`)."""
+        return self if pose == 0 else self.alternatives[pose - 1]
 
     @property
     def center_of_mass_rest(self) -> np.ndarray:
@@ -193,7 +222,7 @@ def width_range(chains: Chains, gripper: Gripper) -> tuple[float, float]:
 
 
 def _failed(task: PartTask, code: str, reason: str, **extra) -> PartGrasps:
-    return PartGrasps(task.name, task.source, "failed", code, reason, **extra)
+    return PartGrasps(task.name, task.source, "failed", code, reason, body=task.body, **extra)
 
 
 def grasp_stage(
@@ -204,6 +233,7 @@ def grasp_stage(
     settings: Settings,
     *,
     contact: str = "auto",
+    all_poses: bool = False,
 ) -> PartGrasps:
     """Load a part, find its resting pose, its grasps and their quality, and rank them.
 
@@ -220,50 +250,138 @@ def grasp_stage(
     contact : {"auto", "always", "never"}
         When the depth-map contact search runs (:func:`find_grasps`); with ``"auto"`` it
         runs again, with ``"always"``, when none of the fast path's grasps holds.
+    all_poses : bool
+        Also list every stable pose of the part (``PartGrasps.stable_poses``); grasps are
+        still found only in the pose(s) planned.
 
     Returns
     -------
     PartGrasps
-        Never raises for a bad part: a failure is a status and a reason.
+        Never raises for a bad part: a failure is a status and a reason. The part rests
+        in its most stable pose, in ``task.pose`` or pose number ``task.pose_index``; with
+        ``settings.poses`` > 1 the grasps of its other poses are its ``alternatives``.
     """
-    seconds = {}
     t0 = time.perf_counter()
     if task.error:
         return _failed(task, "unreadable", task.error)
     try:
-        loading: dict[str, Any] = dict(
-            name=task.name,
-            units=settings.units,
-            density=settings.density,
-            file_type=task.file_type,
-            max_faces=settings.max_faces,
-            max_load_faces=settings.max_load_faces,
-        )
-        if task.body is None:
-            part = load_part(task.data, **loading)
-        else:
-            bodies = load_parts(task.data, **loading)
-            if not 0 <= task.body < len(bodies):
-                raise PartError(
-                    "bad_setting", f"there is no body {task.body}: the file holds {len(bodies)}"
-                )
-            part = bodies[task.body]
+        part = _load_task(task, settings)
     except PartError as error:
         return _failed(task, error.reason, error.message)
     except FingerplanError as error:
         return _failed(task, "unreadable", error.message)
-    seconds["load"] = time.perf_counter() - t0
+    loaded = time.perf_counter() - t0
     t1 = time.perf_counter()
+    among = 0
     try:
         if task.pose is not None:
-            pose = pose_from_matrix(part, task.pose)
+            poses: tuple = (pose_from_matrix(part, task.pose),)
         elif task.pose_index is not None:
-            pose = pick_pose(part, task.pose_index)
+            poses, among = (pick_pose(part, task.pose_index),), 1
+        elif settings.poses > 1:
+            poses = stable_poses(part, limit=settings.poses)
+            among = len(poses)
         else:
-            pose = stable_pose(part)
+            poses = (stable_pose(part),)
     except PartError as error:
         return _failed(task, error.reason, error.message, warnings=part.warnings)
-    seconds["pose"] = time.perf_counter() - t1
+    listed: tuple = ()
+    if all_poses:
+        try:
+            listed = stable_poses(part)
+        except PartError:
+            listed = ()  # a given matrix on a part without a stable pose
+    posing = time.perf_counter() - t1
+    surfaces = None
+    presented = []
+    for pose in poses:
+        stage, surfaces = _in_pose(
+            task, part, pose, gripper, pad_size, widths, settings, contact, surfaces
+        )
+        presented.append(replace(stage, pose_among=among, stable_poses=listed))
+    found = [stage for stage in presented if stage.status == "ok"]
+    first = found[0] if found else presented[0]
+    seconds = {"load": loaded, "pose": posing}
+    for stage in presented:
+        for key, value in stage.seconds.items():
+            seconds[key] = seconds.get(key, 0.0) + value
+    if found:
+        seconds["total"] = time.perf_counter() - t0
+        return replace(first, seconds=seconds, alternatives=tuple(found[1:]))
+    if len(presented) > 1:
+        tried = len(presented)
+        reason = f"{first.reason} (its {tried} most stable poses give no grasp that holds)"
+        return replace(first, reason=reason, seconds=seconds)
+    return replace(first, seconds=seconds)
+
+
+@functools.lru_cache(maxsize=1)
+def _bodies(data: bytes, loading: tuple) -> tuple:
+    """Load the separate bodies of a file, cached for its bodies' tasks (one file at a time).
+
+    A file split into bodies is loaded to count them and again for each body's task; the
+    tasks of one file run one after another on the local executor and in one worker's
+    chunk, so the last file's bodies are kept rather than loaded again for each (the parts
+    are never modified after loading).
+    """
+    return load_parts(data, **dict(loading))
+
+
+def _loading(task: PartTask, settings: Settings) -> dict[str, Any]:
+    return dict(
+        name=task.name,
+        units=settings.units,
+        density=settings.density,
+        file_type=task.file_type,
+        max_faces=settings.max_faces,
+        max_load_faces=settings.max_load_faces,
+    )
+
+
+def _load_task(task: PartTask, settings: Settings):
+    """Load a task's part: the whole file, or one of its bodies."""
+    loading = _loading(task, settings)
+    if task.body is None:
+        return load_part(task.data, **loading)
+    loading["name"] = task.source_name or task.name
+    bodies = _bodies(task.data, tuple(sorted(loading.items())))
+    if not 0 <= task.body < len(bodies):
+        raise PartError(
+            "bad_setting", f"there is no body {task.body + 1}: the file holds {len(bodies)}"
+        )
+    return bodies[task.body]
+
+
+def split_task(task: PartTask, settings: Settings) -> list:
+    """Return one task per separate body of a task's file (``--split``), named ``name#k``.
+
+    A file of one body stays one task, with its plain name; a file that cannot be loaded
+    as bodies stays one task and fails in its stage with the loader's reason.
+    """
+    if task.error or task.body is not None:
+        return [task]
+    loading = _loading(task, settings)
+    try:
+        bodies = _bodies(task.data, tuple(sorted(loading.items())))
+    except FingerplanError:
+        return [replace(task, body=0, source_name=task.name)]
+    if len(bodies) == 1:
+        return [task]
+    return [
+        replace(task, name=f"{task.name}#{k + 1}", body=k, source_name=task.name)
+        for k in range(len(bodies))
+    ]
+
+
+def _in_pose(task, part, pose, gripper, pad_size, widths, settings, contact, surfaces):
+    """Find, check and rank a loaded part's grasps in one resting pose.
+
+    Returns
+    -------
+    (PartGrasps, Surfaces)
+        The part's surfaces, to be reused in its other poses.
+    """
+    seconds: dict = {}
     vertices = pose.to_rest(part.mesh.vertices)
     faces = np.asarray(part.mesh.faces)
     base: dict[str, Any] = dict(
@@ -275,6 +393,7 @@ def grasp_stage(
         pose=pose,
         vertices=vertices,
         faces=faces,
+        body=task.body,
     )
     t2 = time.perf_counter()
     options: dict[str, Any] = dict(
@@ -285,7 +404,7 @@ def grasp_stage(
         grip=settings.grip,
         clearance=settings.part_clearance,
     )
-    search = find_grasps(part, pose, pad_size, contact=contact, **options)
+    search = find_grasps(part, pose, pad_size, surfaces=surfaces, contact=contact, **options)
     seconds["grasps"] = time.perf_counter() - t2
     com_rest = pose.to_rest(part.center_of_mass[None])[0]
 
@@ -324,9 +443,10 @@ def grasp_stage(
             if widths[1] > 0 and np.min(part.extents) > widths[1]:
                 reason = f"the part is wider than the fingers open ({widths[1]:.0f} mm): " + reason
                 code = "too_wide"
-        return PartGrasps(
+        stage = PartGrasps(
             task.name, task.source, "no_grasp", code, reason, counts=counts, seconds=seconds, **base
         )
+        return stage, search.surfaces
     ranking = rank_grasps(
         [g for g, _ in held], [q.epsilon_lower for _, q in held], top=settings.top_grasps
     )
@@ -334,10 +454,10 @@ def grasp_stage(
         RankedGrasp(held[i][0], held[i][1], float(s))
         for i, s in zip(ranking.order, ranking.scores, strict=True)
     )
-    seconds["total"] = time.perf_counter() - t0
-    return PartGrasps(
+    stage = PartGrasps(
         task.name, task.source, "ok", grasps=ranked, counts=counts, seconds=seconds, **base
     )
+    return stage, search.surfaces
 
 
 @dataclass(frozen=True, eq=False, slots=True)
@@ -353,12 +473,16 @@ class GraspVariant:
     grasp : Grasp
         The grasp as the pad then touches it.
     quality : GraspQuality
+    pose : int
+        The presentation of the part it is a grasp of (:meth:`PartGrasps.presented`; 0 but
+        for a part planned among several poses).
     """
 
     index: int
     slide: float
     grasp: Grasp
-    quality: object
+    quality: GraspQuality
+    pose: int = 0
 
 
 @dataclass(frozen=True, eq=False, slots=True)
@@ -373,8 +497,9 @@ class Candidates:
     jaw_x, pre_jaw_x, table_z, travel, length_deviation : (n,) float
         From :class:`~fingerplan.geometry.placement.Placement` of the variant.
     part_shift : (n, 3) float
-    scores : (n, 5) int
-        Utility levels in criteria order, flexibility as for a one-part family.
+    scores : (n, len(CRITERIA)) int
+        Utility levels in criteria order, flexibility as for a one-part family, grasp
+        quality from the variant's epsilon and required force.
     refused : dict
         ``{rule: pairs refused}`` over every grasp and configuration.
     config_reason : (N,) int8
@@ -402,7 +527,8 @@ class Candidates:
 
 
 def variant_frame(grasps: PartGrasps, variant: GraspVariant) -> GraspFrame:
-    """Build the grasp frame of a grasp variant of a part."""
+    """Build the grasp frame of a grasp variant of a part (in the variant's pose)."""
+    grasps = grasps.presented(variant.pose)
     g = variant.grasp
     return GraspFrame.build(
         grasps.vertices,
@@ -448,6 +574,10 @@ def candidate_stage(
 ) -> Candidates:
     """Apply the cheap object-dependent rules to every grasp of a part and every chain.
 
+    A part planned among several poses has the grasps of each (:attr:`PartGrasps.presentations`):
+    its variants say which pose they are in, so the cover, choosing one candidate per part,
+    chooses the pose with it.
+
     A configuration whose fingertip reaches further than the grasp's pad allows makes the
     part slide up the pad until the fingertip clears the table (the object-dependent
     checks, README "How it plans" step 6): the grasp is clipped at the higher pad position
@@ -474,78 +604,86 @@ def candidate_stage(
     refused = {rule: 0 for rule in PLACEMENT_RULES}
     furthest = np.zeros(len(chains), dtype=np.int8)
     reached = np.zeros(len(chains), dtype=bool)
-    com = grasps.center_of_mass_rest
-    for g, ranked in enumerate(grasps.grasps):
-        first = GraspFrame.build(
-            grasps.vertices,
-            grasps.faces,
-            ranked.grasp.points,
-            ranked.grasp.axis,
-            ranked.grasp.width,
-            com,
-            grasps.mass,
-            ranked.grasp.inside,
-        )
-        placed = place(chains, first, gripper, settings)
-        reason = placed.reason.copy()
-        slides = np.where(reason == 0, np.round(placed.slide, 6), -1.0)
-        for slide in np.unique(slides[slides >= 0]):
-            rows = np.flatnonzero(slides == slide)
-            if slide <= _SLIDE_TOL:
-                variant = GraspVariant(g, 0.0, ranked.grasp, ranked.quality)
-                here = placed
-                local = rows
-            else:
-                moved = slid_grasp(ranked.grasp, float(slide))
-                quality = None
-                if moved is not None:
-                    quality = grasp_quality(
-                        moved, com, grasps.torque_scale, grasps.mass, gripper, settings
-                    )
-                if moved is None or quality is None or not quality.holds:
-                    reason[rows] = _TABLE
-                    continue
-                variant = GraspVariant(g, float(slide), moved, quality)
-                here = place(chains.subset(rows), variant_frame(grasps, variant), gripper, settings)
-                reason[rows] = here.reason
-                local = np.arange(len(rows))
-            keep = here.reason[local] == 0
-            if not keep.any():
-                continue
-            variants.append(variant)
-            index = len(variants) - 1
-            sel = local[keep]
-            parts.append(
-                dict(
-                    variant=np.full(sel.size, index),
-                    config=rows[keep],
-                    jaw_x=here.jaw_x[sel],
-                    pre_jaw_x=here.pre_jaw_x[sel],
-                    table_z=here.table_z[sel],
-                    travel=here.travel[sel],
-                    length_deviation=here.length_deviation[sel],
-                    part_shift=here.part_shift[sel],
-                )
+    for k, view in enumerate(grasps.presentations):
+        com = view.center_of_mass_rest
+        for g, ranked in enumerate(view.grasps):
+            first = GraspFrame.build(
+                view.vertices,
+                view.faces,
+                ranked.grasp.points,
+                ranked.grasp.axis,
+                ranked.grasp.width,
+                com,
+                grasps.mass,
+                ranked.grasp.inside,
             )
-        for k, rule in enumerate(PLACEMENT_RULES):
-            refused[rule] += int((reason == k + 1).sum())
-        reached |= reason == 0
-        furthest = np.maximum(furthest, reason.astype(np.int8))
+            placed = place(chains, first, gripper, settings)
+            reason = placed.reason.copy()
+            slides = np.where(reason == 0, np.round(placed.slide, 6), -1.0)
+            for slide in np.unique(slides[slides >= 0]):
+                rows = np.flatnonzero(slides == slide)
+                if slide <= _SLIDE_TOL:
+                    variant = GraspVariant(g, 0.0, ranked.grasp, ranked.quality, k)
+                    here = placed
+                    local = rows
+                else:
+                    moved = slid_grasp(ranked.grasp, float(slide))
+                    quality = None
+                    if moved is not None:
+                        quality = grasp_quality(
+                            moved, com, grasps.torque_scale, grasps.mass, gripper, settings
+                        )
+                    if moved is None or quality is None or not quality.holds:
+                        reason[rows] = _TABLE
+                        continue
+                    variant = GraspVariant(g, float(slide), moved, quality, k)
+                    here = place(
+                        chains.subset(rows), variant_frame(grasps, variant), gripper, settings
+                    )
+                    reason[rows] = here.reason
+                    local = np.arange(len(rows))
+                keep = here.reason[local] == 0
+                if not keep.any():
+                    continue
+                variants.append(variant)
+                index = len(variants) - 1
+                sel = local[keep]
+                parts.append(
+                    dict(
+                        variant=np.full(sel.size, index),
+                        config=rows[keep],
+                        jaw_x=here.jaw_x[sel],
+                        pre_jaw_x=here.pre_jaw_x[sel],
+                        table_z=here.table_z[sel],
+                        travel=here.travel[sel],
+                        length_deviation=here.length_deviation[sel],
+                        part_shift=here.part_shift[sel],
+                    )
+                )
+            for j, rule in enumerate(PLACEMENT_RULES):
+                refused[rule] += int((reason == j + 1).sum())
+            reached |= reason == 0
+            furthest = np.maximum(furthest, reason.astype(np.int8))
     furthest[reached] = 0
     keys = ("variant", "config", "jaw_x", "pre_jaw_x", "table_z", "travel", "length_deviation")
     arrays = {k: np.concatenate([p[k] for p in parts]) if parts else np.zeros(0) for k in keys}
     shift = np.concatenate([p["part_shift"] for p in parts]) if parts else np.zeros((0, 3))
     config = arrays["config"].astype(np.int64)
+    of_row = arrays["variant"].astype(np.int64)
+    epsilon = np.array([v.quality.epsilon_lower for v in variants], dtype=float)
+    force = np.array([v.quality.required_force for v in variants], dtype=float)
     scores = ranges.scores(
         arrays["length_deviation"],
         1.0,
         chains.module_count[config],
         arrays["travel"],
         chains.pad_center[config, 1],
+        epsilon[of_row],
+        force[of_row],
     ).reshape(-1, len(CRITERIA))
     return Candidates(
         variants=tuple(variants),
-        variant=arrays["variant"].astype(np.int64),
+        variant=of_row,
         config=config,
         jaw_x=arrays["jaw_x"],
         pre_jaw_x=arrays["pre_jaw_x"],
@@ -582,6 +720,6 @@ def part_stage_for(gripper, kit, chains, settings):
         pad_size=kit.tip.pad_size,
         widths=width_range(chains, gripper),
         chains=chains,
-        ranges=ScoreRanges.of(gripper, kit),
+        ranges=ScoreRanges.of(gripper, kit, settings.mu),
         settings=settings,
     )

@@ -41,6 +41,7 @@ from fingerplan.results import (
     PlannedConfiguration,
     SequenceModelReport,
     SolverReport,
+    StablePose,
     StageReport,
     UtilityScores,
 )
@@ -60,6 +61,7 @@ __all__ = [
     "part_json",
     "grip_json",
     "grasp_json",
+    "stable_pose_json",
     "configuration_json",
     "utility_dict",
     "record_json",
@@ -98,7 +100,12 @@ def plan_json(data: dict) -> str:
 
 
 def grasp_json(grasp: PlacedGrasp) -> dict:
-    """Return a grasp as plan.json holds it (and ``fingerplan grasps --json`` prints it)."""
+    """Return a grasp as plan.json holds it (and ``fingerplan grasps --json`` prints it).
+
+    ``method`` is written for grasps found from depth maps (``"depth"``; absent: from flat
+    regions and fitted primitives) and ``inside`` for inside grips (absent: outside), so
+    the plans of the paper's grasps read as before.
+    """
     contacts = grasp.contacts
     items = []
     for i in range(len(contacts)):
@@ -119,6 +126,8 @@ def grasp_json(grasp: PlacedGrasp) -> dict:
         "contacts": items,
         "torque_scale": round(grasp.torque_scale, DIGITS),
         **grasp.quality.to_dict(),
+        **({"method": grasp.method} if grasp.method != "region" else {}),
+        **({"inside": True} if grasp.inside else {}),
     }
 
 
@@ -157,7 +166,25 @@ def grip_json(grip: Grip) -> dict:
     }
 
 
-PART_RESULTS: dict[str, Callable[[Any], dict]] = {"grip": grip_json}
+def stable_pose_json(pose: StablePose) -> dict:
+    """Return the plan.json entry of the stable pose a part is presented in."""
+    return {
+        "stable_pose": {
+            "index": int(pose.index),
+            "tilt_angle_deg": round(pose.tilt_angle_deg, DIGITS),
+            "probability": round(pose.probability, DIGITS)
+            if np.isfinite(pose.probability)
+            else None,
+            "among": int(pose.among),
+        }
+    }
+
+
+PART_RESULTS: dict[str, Callable[[Any], dict]] = {
+    "grip": grip_json,
+    "body": lambda body: {"body": int(body)},
+    "stable_pose": stable_pose_json,
+}
 """Optional per-part results: :class:`PartOutcome` field -> the plan.json fields it adds.
 
 Called only when the field is not None. The grip of a gripped part is written at the top

@@ -51,6 +51,7 @@ from fingerplan.pipeline import (
     candidate_stage,
     grasp_stage,
     part_stage_for,
+    split_task,
     width_range,
 )
 from fingerplan.ranking import PartPlan, rank_configurations
@@ -133,9 +134,21 @@ class Problem:
         from fingerplan.setup_times import with_table
 
         gripper, kit = load_gripper(gripper), with_table(load_kit(kit), setup)
+        settings = settings or Settings()
         path = choose_model(kit, model)
-        config_set = configurations(kit, gripper) if path == "enumerate" else None
-        return cls(gripper, kit, settings or Settings(), path, config_set, tuple(verifiers))
+        if path == "sequence" and settings.grip != "outside":
+            # The sequence model encodes the paper's pads, facing each other, only.
+            raise InputError(
+                f"grip {settings.grip!r} is planned over enumerated configurations only: the "
+                f"sequence model knows outside grips alone (kit {kit.name} with "
+                f"{count_sequences(kit):,} sequences); use --grip outside, or --model "
+                "enumerate for a kit that can be enumerated",
+                "--grip",
+            )
+        config_set = (
+            configurations(kit, gripper, grip=settings.grip) if path == "enumerate" else None
+        )
+        return cls(gripper, kit, settings, path, config_set, tuple(verifiers))
 
     @property
     def chains(self) -> Chains | None:
@@ -181,7 +194,9 @@ def failed_part(task: PartTask, outcome: Outcome) -> PartGrasps:
     first = error.splitlines()[0]
     if first == "stopped":
         first = "not prepared: the run was stopped (Ctrl-C) first"
-    return PartGrasps(task.name, task.source, GraspStatus.FAILED, "task_failed", first)
+    return PartGrasps(
+        task.name, task.source, GraspStatus.FAILED, "task_failed", first, body=task.body
+    )
 
 
 def candidates_for(stages, chains: Chains, gripper: Gripper, kit: Kit, settings) -> tuple:
@@ -192,7 +207,7 @@ def candidates_for(stages, chains: Chains, gripper: Gripper, kit: Kit, settings)
     tuple of Candidates or None
         None for a part without grasps.
     """
-    ranges = ScoreRanges.of(gripper, kit)
+    ranges = ScoreRanges.of(gripper, kit, settings.mu)
     out = []
     for s in stages:
         ok = s.status == GraspStatus.OK
@@ -217,6 +232,8 @@ def prepare(
     progress=None,
     grasps_only: bool = False,
     widths: tuple[float, float] | None = None,
+    split: bool = False,
+    pose_index: int | None = None,
 ) -> Prepared:
     """Run the per-part stage for every part: load, pose, grasps, quality, cheap rules.
 
@@ -237,6 +254,13 @@ def prepare(
         Find the grasps and stop there (candidates are made later, per kit variant).
     widths : (float, float), optional
         Grasp widths to find (default :meth:`Problem.widths`).
+    split : bool
+        Plan each separate body of a file as its own part, ``name#1``, ``name#2``, ...
+        (:func:`~fingerplan.pipeline.split_task`); by default a file of several bodies
+        fails with the hint to split it.
+    pose_index : int, optional
+        Rest every part in its stable pose of this number (0: the most stable); a part
+        without it fails alone (``bad_pose``).
 
     Returns
     -------
@@ -249,6 +273,15 @@ def prepare(
         timings["configurations"] = problem.configurations.seconds
     poses = list(poses) if poses is not None else [None] * len(parts)
     tasks = [as_task(item, i, poses[i]) for i, item in enumerate(parts)]
+    if pose_index is not None:
+        tasks = [
+            t
+            if t.pose is not None or t.pose_index is not None
+            else replace(t, pose_index=pose_index)
+            for t in tasks
+        ]
+    if split:
+        tasks = [one for t in tasks for one in split_task(t, problem.settings)]
     chains = problem.chains
     with_candidates = chains is not None and not grasps_only
     if with_candidates:

@@ -38,6 +38,9 @@ class RankedConfiguration:
     jaw_x, pre_jaw_x, table_z, travel, length_deviation : float
         mm.
     part_shift : (3,) float
+    pose_index : int or None
+        The part's stable pose it is gripped in (0 the most stable), where poses were
+        chosen among or given by number.
     """
 
     rank: int
@@ -52,10 +55,13 @@ class RankedConfiguration:
     travel: float
     length_deviation: float
     part_shift: np.ndarray
+    pose_index: int | None = None
 
     def to_dict(self) -> dict:
-        """Return a JSON-ready summary."""
+        """Return a JSON-ready summary (``pose``: the stable pose, where chosen or given)."""
+        pose = {} if self.pose_index is None else {"pose": self.pose_index}
         return {
+            **pose,
             "rank": self.rank,
             "configuration": self.configuration.label,
             "right": list(self.configuration.right_modules),
@@ -177,12 +183,15 @@ def rank_configurations(grasps: PartGrasps, cand: Candidates, chains, chain: Ver
     ranked: list = []
     for rank, c in enumerate(ranking, start=1):
         r = best[c][1]
+        variant = cand.variants[int(cand.variant[r])]
+        view = grasps.presented(variant.pose)
+        shown = view.pose is not None and view.pose_among > 0 and not view.pose.given
         ranked.append(
             RankedConfiguration(
                 rank=rank,
                 configuration=chains.sequences.configuration(c),
                 chain=c,
-                variant=cand.variants[int(cand.variant[r])],
+                variant=variant,
                 scores=dict(zip(CRITERIA, (int(s) for s in cand.scores[r]), strict=True)),
                 utility=float(utility[r]),
                 jaw_x=float(cand.jaw_x[r]),
@@ -191,6 +200,7 @@ def rank_configurations(grasps: PartGrasps, cand: Candidates, chains, chain: Ver
                 travel=float(cand.travel[r]),
                 length_deviation=float(cand.length_deviation[r]),
                 part_shift=cand.part_shift[r].copy(),
+                pose_index=view.pose.index if shown and view.pose is not None else None,
             )
         )
     # Why the other configurations fail: the cheap rule they reached, or the furthest

@@ -107,6 +107,10 @@ class PlacedGrasp:
         Largest distance from the centre of mass to the part, mm (torques are over it).
     quality : GraspQuality
         Epsilon bracket and holding check.
+    method : {"region", "depth"}
+        Found from flat regions and fitted primitives, or from the part's depth maps.
+    inside : bool
+        An inside grip: the pads face outwards and the jaws open to grip.
     """
 
     kind: str
@@ -117,6 +121,8 @@ class PlacedGrasp:
     contacts: Contacts
     torque_scale: float
     quality: GraspQuality
+    method: str = "region"
+    inside: bool = False
 
     @classmethod
     def of(
@@ -146,6 +152,8 @@ class PlacedGrasp:
             contacts=contacts,
             torque_scale=float(torque_scale),
             quality=quality,
+            method=str(grasp.method),
+            inside=bool(grasp.inside),
         )
 
 
@@ -158,7 +166,7 @@ class Pad:
     center: np.ndarray
     """(3,) float."""
     normal: tuple
-    """Unit, axis-aligned, towards the other finger (integers)."""
+    """Unit, axis-aligned, towards the other finger (away from it for an inside grip)."""
 
 
 @dataclass(frozen=True, eq=False, slots=True)
@@ -233,6 +241,28 @@ class Grip:
 
 
 @dataclass(frozen=True, eq=False, slots=True)
+class StablePose:
+    """Which stable resting pose a gripped part is presented in, when it was chosen.
+
+    Attributes
+    ----------
+    index : int
+        Its place among the part's stable poses, 0 the most stable (``stable_poses``).
+    tilt_angle_deg : float
+        Its tilt angle, degrees.
+    probability : float
+        Its quasi-static probability (trimesh's model).
+    among : int
+        How many of the part's most stable poses the plan chose among (1: given by number).
+    """
+
+    index: int
+    tilt_angle_deg: float
+    probability: float
+    among: int
+
+
+@dataclass(frozen=True, eq=False, slots=True)
 class PartOutcome:
     """What the plan does with one part.
 
@@ -252,6 +282,11 @@ class PartOutcome:
     warnings : tuple of str
     grip : Grip or None
         How it is held, for a gripped part.
+    body : int or None
+        Which separate body of its file the part is (``--split``), 0 first; None: the
+        whole file.
+    stable_pose : StablePose or None
+        The stable pose it is presented in, when chosen among several or given by number.
     """
 
     name: str
@@ -262,6 +297,8 @@ class PartOutcome:
     configuration: str | None = None
     warnings: tuple = ()
     grip: Grip | None = None
+    body: int | None = None
+    stable_pose: StablePose | None = None
 
     @property
     def data(self) -> dict:

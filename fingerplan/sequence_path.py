@@ -52,7 +52,7 @@ class SequenceVerifier:
     def __init__(self, stages, kit, gripper, settings, verifiers=VERIFIERS):
         self.stages, self.kit, self.gripper, self.settings = stages, kit, gripper, settings
         self.verifiers = verifiers
-        self.ranges = ScoreRanges.of(gripper, kit)
+        self.ranges = ScoreRanges.of(gripper, kit, settings.mu)
         self.cache: dict = {}
 
     def __call__(self, part, grasp, sequence) -> bool:
@@ -60,7 +60,8 @@ class SequenceVerifier:
         key = (part, grasp, tuple(sequence))
         if key not in self.cache:
             chains = forward_kinematics(SequenceSet.from_configurations(self.kit, [sequence]))
-            stage = replace(self.stages[part], grasps=(self.stages[part].grasps[grasp],))
+            view, ranked = _flat_grasps(self.stages[part])[grasp]
+            stage = replace(view, grasps=(ranked,), alternatives=())
             cand = candidate_stage(stage, chains, self.gripper, self.ranges, self.settings)
             ok = False
             if len(cand):
@@ -71,24 +72,38 @@ class SequenceVerifier:
         return self.cache[key]
 
 
-def _demands(stages) -> list:
+def _flat_grasps(stage) -> list:
+    """Every grasp of a part over the poses it may be planned in: (part in that pose, grasp)."""
+    return [(view, ranked) for view in stage.presentations for ranked in view.grasps]
+
+
+def _demands(stages, ranges: ScoreRanges) -> list:
     demands = []
     for p, stage in enumerate(stages):
         if stage.status != "ok":
             continue
-        for g, ranked in enumerate(stage.grasps):
+        for g, (view, ranked) in enumerate(_flat_grasps(stage)):
             grasp = ranked.grasp
+            quality = ranges.quality(ranked.quality.epsilon_lower, ranked.quality.required_force)
             frame = GraspFrame.build(
-                stage.vertices,
-                stage.faces,
+                view.vertices,
+                view.faces,
                 grasp.points,
                 grasp.axis,
                 grasp.width,
-                stage.center_of_mass_rest,
-                stage.mass,
+                view.center_of_mass_rest,
+                view.mass,
             )
             demands.append(
-                Demand(p, g, grasp.width, frame.height, frame.part_height, frame.half_extent)
+                Demand(
+                    p,
+                    g,
+                    grasp.width,
+                    frame.height,
+                    frame.part_height,
+                    frame.half_extent,
+                    int(quality),
+                )
             )
     return demands
 
@@ -127,8 +142,8 @@ def solve(
     """
     start = time.perf_counter()
     stopped = (lambda: stop.requested) if stop is not None else (lambda: False)
-    ranges = ScoreRanges.of(gripper, kit)
-    demands = _demands(stages)
+    ranges = ScoreRanges.of(gripper, kit, settings.mu)
+    demands = _demands(stages, ranges)
     oracle = SequenceVerifier(stages, kit, gripper, settings, verifiers)
     budget = settings.time_limit
 

@@ -53,7 +53,9 @@ class Settings:
     grip : str
         ``"outside"`` (pads pressing inwards on the part, the paper's grasps), ``"inside"``
         (pads pressing outwards between inner walls, jaws opening to grip) or ``"both"``.
-        collision (tessellation noise), mm.
+    poses : int
+        The family cover chooses, per part, among this many of its most stable resting
+        poses (1: the most stable, as the paper).
     part_clearance : float
         Gap every finger face other than the pads keeps to the part, at the grasp and
         through the descent and the closing, mm: no grasp may rest on a fingertip's end
@@ -98,6 +100,7 @@ class Settings:
     housing_clearance: float = 1.0
     contact_tolerance: float = 0.1
     grip: str = "outside"
+    poses: int = 1
     part_clearance: float = 0.5
     soft_contact_radius: float = 1.0
     torsional_mu: float | None = None
@@ -158,6 +161,7 @@ class Settings:
             )
         for name, low in (
             ("top_grasps", 1),
+            ("poses", 1),
             ("workers", 1),
             ("seed", 0),
             ("max_faces", 4),
@@ -201,11 +205,13 @@ class Settings:
     def to_dict(self) -> dict:
         """Return the settings as a JSON-ready dict.
 
-        Without inserts (``inserts="never"``) the insert settings are left out, so that
-        such a plan's settings read as they did before inserts existed.
+        Without inserts (``inserts="never"``) the insert settings are left out, and so is
+        ``poses`` at 1, so that such a plan's settings read as they did before.
         """
         out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
         out["weights"] = dict(self.weights.values)
         if self.inserts == "never":
             del out["inserts"], out["insert_margin"]
+        if self.poses == 1:
+            del out["poses"]
         return out

@@ -70,6 +70,8 @@ log = logging.getLogger(__name__)
 UTILITY_SCALE = 10_000
 """Utility values are integers in units of 1 / UTILITY_SCALE (weights have 4 decimals)."""
 
+TIE_RANGE = 1000
+"""The seeded tie-break draws from 0 .. TIE_RANGE - 1 per candidate, after its preference."""
 
 
 @dataclass(frozen=True, eq=False, slots=True)
@@ -94,6 +96,9 @@ class CoverData:
         ``changeover(a, b) -> int``, the cost of setting up sequence ``b`` after ``a``
         (module index tuples), which the setup order minimises; default
         :func:`module_changes`.
+    preference : (C,) int, optional
+        Among plans of equal utility and modules, smaller wins before the seeded tie-break
+        (a part presented in a more stable pose); None: no preference.
     """
 
     n_parts: int
@@ -103,6 +108,7 @@ class CoverData:
     flex_weight: int
     flex_levels: np.ndarray
     changeover: Callable[[tuple, tuple], int] | None = None
+    preference: np.ndarray | None = None
 
     def __post_init__(self):
         candidates = np.asarray(self.candidates, dtype=np.int64).reshape(-1, 3)
@@ -111,6 +117,11 @@ class CoverData:
         object.__setattr__(self, "flex_levels", np.asarray(self.flex_levels, dtype=np.int64))
         if len(self.utility) != len(candidates):
             raise ValueError("utility must have one value per candidate")
+        if self.preference is not None:
+            preference = np.asarray(self.preference, dtype=np.int64)
+            if preference.shape != (len(candidates),) or np.any(preference < 0):
+                raise ValueError("preference must be one integer >= 0 per candidate")
+            object.__setattr__(self, "preference", preference)
 
     @property
     def flex_values(self) -> np.ndarray:
@@ -682,7 +693,9 @@ class _Stages:
         self.main_status = "UNKNOWN"
         self._lock = threading.Lock()
         rng = np.random.default_rng(settings.seed)
-        self.tie = rng.integers(0, 1000, size=len(data.candidates))
+        self.tie = rng.integers(0, TIE_RANGE, size=len(data.candidates))
+        if data.preference is not None:
+            self.tie = self.tie + TIE_RANGE * data.preference
 
     @property
     def stopped(self) -> bool:

@@ -54,6 +54,10 @@ class Demand:
         Of the part's top above the table.
     half_extent : float
         Largest distance of the part from the grasp centre along the jaw axis.
+    quality : int
+        The grasp's quality level 1..5 (:func:`~fingerplan.model.utility.quality_level`) as
+        found; a pad slid up the part changes the grasp, and the exact selection over the
+        proposed sequences afterwards scores the slid grasp itself.
     """
 
     part: int
@@ -62,6 +66,7 @@ class Demand:
     height: float
     part_height: float
     half_extent: float
+    quality: int = LEVELS
 
 
 @dataclass(frozen=True, eq=False, slots=True)
@@ -233,9 +238,12 @@ class _Builder:
                 score = (
                     weight["finger_length"] * (LEVELS - sum(drops))
                     + weight["cycle_time"] * (LEVELS - sum(cycle))
+                    + weight["grasp_quality"] * int(d.quality)
                     + self.slot_score[k]
                 )
-                upper = (weight["finger_length"] + weight["cycle_time"]) * LEVELS + slot_max
+                upper = (
+                    weight["finger_length"] + weight["cycle_time"] + weight["grasp_quality"]
+                ) * LEVELS + slot_max
                 v = m.new_int_var(0, upper, f"utility_{d.part}_{d.grasp}_{k}")
                 m.add(v <= score)
                 m.add(v <= upper * x)

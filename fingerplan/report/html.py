@@ -438,15 +438,19 @@ def _section(plan: dict, renders: dict, number: int, scenes: dict | None = None)
         for p in served:
             u = p.get("utility", {})
             s = u.get("scores", {})
+            grasp = p.get("grasp", {})
             score_rows.append(
                 [
                     html.escape(p["name"]),
-                    _fmt(p.get("grasp", {}).get("width"), 1),
+                    _fmt(grasp.get("width"), 1),
                     _fmt(s.get("finger_length")),
                     _fmt(s.get("flexibility")),
                     _fmt(s.get("modules")),
                     _fmt(s.get("cycle_time")),
                     _fmt(s.get("projection")),
+                    _fmt(s.get("grasp_quality")),
+                    _fmt(grasp.get("epsilon", {}).get("lower"), 4),
+                    _fmt(grasp.get("required_force"), 1),
                     _fmt(u.get("total")),
                 ]
             )
@@ -461,10 +465,13 @@ def _section(plan: dict, renders: dict, number: int, scenes: dict | None = None)
                     "modules",
                     "cycle time",
                     "projection",
+                    "grasp quality",
+                    "epsilon",
+                    "required force N",
                     "utility",
                 ],
                 score_rows,
-                numeric=(1, 2, 3, 4, 5, 6, 7),
+                numeric=(1, 2, 3, 4, 5, 6, 7, 8, 9, 10),
             )
         )
         out.append("</div>")
