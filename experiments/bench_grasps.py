@@ -3,10 +3,11 @@
 Runs over the workpiece spectrum, the real meshes in tests/data/meshes and larger meshes made
 by subdividing some of them (about 14k to 62k faces), the real CAD parts in tests/data/real
 and generated gears, cones, mugs, scans and assemblies (a scanned mug of about 44k faces
-among them). Prints JSON: per part its faces, the best wall time over repeats of the whole
-grasp stage and its steps, the grasps found and holding, and whether the depth-map contact
-search ran; and over every grasp the median and 90th percentile milliseconds of the epsilon
-bracket and of the holding check (after the conic program's first compilation).
+among them). Prints JSON: per part its faces, the whole grasp stage's wall time and process
+CPU time (each the best over the repeats) and its steps, the grasps found and holding, and
+whether the depth-map contact search ran; over every grasp the median and 90th percentile
+milliseconds of the epsilon bracket and of the holding check (after the conic program's
+first compilation); and the machine's load average before and after.
 Targets on a 2-core machine: <= 1 s per part at 20k faces, <= 3 s at 50k; epsilon <= 10 ms
 and holding <= 5 ms median per grasp. ``contact`` is the depth-map search's mode: "auto"
 (as plans run it: when the fast path finds no grasp that holds) or "always" (on every part).
@@ -55,14 +56,15 @@ def generated(directory):
 
 def bench(name, path, units, repeats, per_grasp, contact="auto"):
     settings = Settings(units=units)
-    best, result = None, None
+    best, best_cpu, result = None, None, None
     for _ in range(repeats):
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         result = grasp_stage(
             as_task(path), GRIPPER, KIT.tip.pad_size, WIDTHS, settings, contact=contact
         )
-        took = time.perf_counter() - start
+        took, used = time.perf_counter() - start, time.process_time() - cpu
         best = took if best is None else min(best, took)
+        best_cpu = used if best_cpu is None else min(best_cpu, used)
     if result.status == "ok":
         com = result.center_of_mass_rest
         for ranked in result.grasps:
@@ -81,6 +83,7 @@ def bench(name, path, units, repeats, per_grasp, contact="auto"):
         "part": name,
         "faces": faces,
         "seconds": round(best, 4),
+        "cpu_seconds": round(best_cpu, 4),
         "steps_seconds": {k: round(v, 4) for k, v in result.seconds.items()},
         "status": result.status,
         "grasps_found": result.counts.get("found", 0),
@@ -120,6 +123,8 @@ def main():
 
     at_20k = [r["seconds"] for r in rows if r["faces"] <= 20_500]
     at_50k = [r["seconds"] for r in rows if 20_500 < r["faces"] <= 65_000]
+    cpu_20k = [r["cpu_seconds"] for r in rows if r["faces"] <= 20_500]
+    cpu_50k = [r["cpu_seconds"] for r in rows if 20_500 < r["faces"] <= 65_000]
     print(
         json.dumps(
             {
@@ -131,6 +136,9 @@ def main():
                 "per_grasp": {k: stats(v) for k, v in per_grasp.items()},
                 "max_seconds_up_to_20k_faces": max(at_20k),
                 "max_seconds_20k_to_62k_faces": max(at_50k) if at_50k else None,
+                "max_cpu_seconds_up_to_20k_faces": max(cpu_20k),
+                "max_cpu_seconds_20k_to_62k_faces": max(cpu_50k) if cpu_50k else None,
+                "machine_after": machine(),
             },
             indent=1,
         )

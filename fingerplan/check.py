@@ -386,13 +386,10 @@ def _part_file(part, settings):
 
 @functools.lru_cache(maxsize=4)
 def _load_part_file(path: str, _mtime: int, units: str, density: float, max_faces: int, body):
-    from fingerplan.geometry.mesh import load_part, load_parts
+    from fingerplan.geometry.mesh import load_body
 
     try:
-        if body is None:
-            return load_part(path, units=units, density=density, max_faces=max_faces)
-        bodies = load_parts(path, units=units, density=density, max_faces=max_faces)
-        return bodies[body] if 0 <= body < len(bodies) else None
+        return load_body(path, body, units=units, density=density, max_faces=max_faces)
     except FingerplanError:
         return None
 

@@ -527,7 +527,7 @@ def fewest_groups(n: int, fits, max_nodes: int = MAX_SEARCH_NODES) -> tuple[list
 
 
 def _plan_meshes(data, settings, meshes):
-    from fingerplan.geometry.mesh import load_part
+    from fingerplan.geometry.mesh import load_body
 
     out = {}
     for part in data["parts"]:
@@ -537,8 +537,8 @@ def _plan_meshes(data, settings, meshes):
             out[part["name"]] = meshes[part["name"]]
             continue
         try:
-            out[part["name"]] = load_part(
-                part["file"], units=settings.units, density=settings.density
+            out[part["name"]] = load_body(
+                part["file"], part.get("body"), units=settings.units, density=settings.density
             ).mesh
         except (FingerplanError, KeyError, TypeError) as error:
             out[part["name"]] = str(getattr(error, "message", error))

@@ -57,6 +57,7 @@ __all__ = [
     "Part",
     "load_part",
     "load_parts",
+    "load_body",
     "winding_numbers",
 ]
 
@@ -312,6 +313,29 @@ def load_parts(
         max_shells,
         split=bool(split),
     )
+
+
+def load_body(source, body: int | None = None, **options) -> Part:
+    """Load a whole part file (``body`` None) or one of its separate bodies (0 first).
+
+    ``options`` are those of :func:`load_part`. This is how a plan's part is read back: a
+    part of a split file names its ``body``.
+
+    Raises
+    ------
+    PartError
+        As :func:`load_parts`, and ``"bad_setting"`` when the file has no such body.
+    """
+    if body is None:
+        return load_part(source, **options)
+    bodies = load_parts(source, **options)
+    if isinstance(body, bool) or not isinstance(body, int) or not 0 <= body < len(bodies):
+        raise PartError(
+            "bad_setting",
+            f"there is no body {body!r}: the file holds {len(bodies)}, numbered from 0",
+            _label(source, options.get("name")),
+        )
+    return bodies[body]
 
 
 def _load(

@@ -153,7 +153,8 @@ def simulate_cell(
         pieces = decompose(
             mesh,
             decomposition,
-            content_hash=cell.file_sha256 or None,
+            # one body of a split file: the file's hash would name its other bodies too
+            content_hash=(cell.file_sha256 or None) if cell.body is None else None,
             units=cell.units,
             cache=cache,
             where=f"part {cell.name}",

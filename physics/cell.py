@@ -99,6 +99,8 @@ class Cell:
     configuration : str
     units : str
         Units the part file was read in.
+    body : int or None
+        Which separate body of the file the part is (a split file), None: the whole file.
     """
 
     name: str
@@ -130,6 +132,7 @@ class Cell:
     contact_planes: np.ndarray
     configuration: str
     units: str = "mm"
+    body: int | None = None
 
     def __post_init__(self):
         for name, shape in (
@@ -329,11 +332,12 @@ def read_cell(plan: dict, part, *, kit=None, meshes=None) -> Cell:
         contact_planes=planes,
         configuration=str(entry.get("configuration", "")),
         units=units,
+        body=entry.get("body"),
     )
 
 
 def _read_part(path: str, entry: dict, settings: dict, where: str):
-    from fingerplan.geometry.mesh import load_part
+    from fingerplan.geometry.mesh import load_body
 
     if not path:
         raise CellError("file_missing", "the plan names no part file", where)
@@ -348,8 +352,9 @@ def _read_part(path: str, entry: dict, settings: dict, where: str):
             where,
         )
     try:
-        part = load_part(
+        part = load_body(
             path,
+            entry.get("body"),
             units=settings.get("units", "mm"),
             density=float(settings.get("density", 2.7)),
             max_faces=int(settings.get("max_faces", 200_000)),

@@ -83,6 +83,14 @@ def test_split_plans_each_body_as_its_own_part(capsys, files, tmp_path):
     # the check loads each body of the file: the block is 10 mm high, the rod 16 mm
     assert parts["plate#1"]["grasp"]["width"] != parts["plate#2"]["grasp"]["width"]
     assert _run(capsys, "check", plan)[0] == 0
+    # read back for the simulator, each body is itself (its mass; its own convex pieces)
+    from fingerplan.physics.cell import read_cell
+
+    cells = {name: read_cell(data, name) for name in ("plate#1", "plate#2")}
+    for name, cell in cells.items():
+        assert cell.mass == pytest.approx(parts[name]["mass"], rel=1e-6)
+        assert cell.body == parts[name]["body"]
+    assert cells["plate#1"].mass != pytest.approx(cells["plate#2"].mass, rel=0.01)
     parts["plate#1"]["body"] = 1
     problems = check_plan(data)
     assert any("plate#1" in p for p in problems), problems
