@@ -5,7 +5,8 @@ eleven real CAD files of tests/data/real; the generated gears, cones, mugs, scan
 assemblies of ``fingerplan.geometry.shapes``), kit wbk-paper, gripper schunk-egl-90, every
 other setting its default. *Before* is the project at a commit before the CAD work (default
 a5ab084), taken from git and run from a temporary folder with the same libraries; *after*
-is this checkout, with its defaults and with ``--split`` (each body of a file its own part).
+is this checkout, with its defaults, with ``--split`` (each body of a file its own part) and
+with ``--split --poses 3`` (the plan chooses among each part's three most stable poses).
 Prints JSON: per version and set, the parts gripped of the parts planned, the files whose
 every part is gripped, the exit code and seconds, and per part its status and reason.
 
@@ -120,6 +121,7 @@ def main(argv=None):
             f"before ({args.before})": (old, []),
             "after": (None, []),
             "after --split": (None, ["--split"]),
+            "after --split --poses 3": (None, ["--split", "--poses", "3"]),
         }
         for version, (pythonpath, options) in versions.items():
             for name, files in sets.items():

@@ -99,6 +99,7 @@ def main():
     contact = sys.argv[2] if len(sys.argv) > 2 else "auto"
     per_grasp = {"epsilon": [], "holding": []}
     rows = []
+    before = machine()
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         (tmp / "generated").mkdir()
@@ -129,7 +130,7 @@ def main():
         json.dumps(
             {
                 "benchmark": "grasps",
-                "machine": machine(),
+                "machine": before,
                 "repeats": repeats,
                 "contact": contact,
                 "results": rows,

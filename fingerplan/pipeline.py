@@ -71,8 +71,9 @@ class PartTask:
         For a file of several separate bodies: which one this part is (the order of
         :func:`~fingerplan.geometry.mesh.load_parts`); None loads the file as one part.
     source_name : str
-        With ``body``: the name of the whole file's part (its stem), the bodies' own names
-        being ``name#1``, ``name#2``, ...
+        Set by :func:`split_task`: the name of the whole file's part (its stem), the bodies'
+        own names being ``name#1``, ``name#2``, ... (a file of one body keeps its name and
+        ``body`` None).
     """
 
     name: str
@@ -341,15 +342,16 @@ def _loading(task: PartTask, settings: Settings) -> dict[str, Any]:
 def _load_task(task: PartTask, settings: Settings):
     """Load a task's part: the whole file, or one of its bodies."""
     loading = _loading(task, settings)
-    if task.body is None:
+    if task.body is None and not task.source_name:
         return load_part(task.data, **loading)
     loading["name"] = task.source_name or task.name
     bodies = _bodies(task.data, tuple(sorted(loading.items())))
-    if not 0 <= task.body < len(bodies):
+    body = 0 if task.body is None else task.body  # None: a split file of one body
+    if not 0 <= body < len(bodies):
         raise PartError(
-            "bad_setting", f"there is no body {task.body + 1}: the file holds {len(bodies)}"
+            "bad_setting", f"there is no body {body}: the file holds {len(bodies)}, from 0"
         )
-    return bodies[task.body]
+    return bodies[body]
 
 
 def split_task(task: PartTask, settings: Settings) -> list:
@@ -366,7 +368,7 @@ def split_task(task: PartTask, settings: Settings) -> list:
     except FingerplanError:
         return [replace(task, body=0, source_name=task.name)]
     if len(bodies) == 1:
-        return [task]
+        return [replace(task, source_name=task.name)]  # loaded once, from the cache
     return [
         replace(task, name=f"{task.name}#{k + 1}", body=k, source_name=task.name)
         for k in range(len(bodies))
