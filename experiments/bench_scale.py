@@ -3,15 +3,19 @@
 The per-part stage (load, pose, grasps, quality, cheap configuration checks) of the 35-part
 spectrum and of a 200-part family (the spectrum plus seeded random variants) runs on local
 worker processes and on a 2-worker Dask LocalCluster; a what-if sweep of 8 kit variants of
-wbk-paper runs with 1 and 2 workers. Prints JSON with wall times, speed-ups and the time per
-part as the family grows. Target on a 2-core machine: the 200-part stage >= 1.7x faster
-with 2 worker processes than with 1. Each stage is timed three times, interleaved, and the
-best time of each executor is compared.
+wbk-paper on the spectrum runs with 1 and 2 worker processes (each variant's whole plan one
+task) and once in this process. Prints JSON with wall times, speed-ups and the time per
+part as the family grows, and the load average before and after each section (the machine
+is shared). Targets on a 2-core machine: the 200-part stage and the sweep >= 1.7x faster
+with 2 worker processes than with 1. Each is timed three times, interleaved, and the best
+time of each executor is compared.
 
-    python experiments/bench_scale.py
+    python experiments/bench_scale.py [--only stage|sweep]
 """
 
+import argparse
 import json
+import os
 import statistics
 import time
 
@@ -57,7 +61,7 @@ VARIANTS = [
 REPEATS = 3
 
 
-def main():
+def stage_rows() -> list:
     rows = {}
     for n in (35, 200):
         parts = family_of(n)
@@ -85,27 +89,66 @@ def main():
             "seconds_per_part_1_worker": round(one / n, 4),
             "all_runs_seconds": {ex: [round(t, 2) for t in times] for ex, times in runs.items()},
         }
-    sweep = {}
+    return list(rows.values())
+
+
+def sweep_seconds(parts, executor) -> tuple:
+    start = time.perf_counter()
+    result = what_if(parts, GRIPPER, KIT, VARIANTS, SETTINGS, executor=executor)
+    took = time.perf_counter() - start
+    data = result.to_dict()
+    for entry in (data["base"], *data["variants"]):
+        entry.pop("configurations_seconds")
+    data.pop("seconds")
+    return took, data
+
+
+def sweep_rows() -> dict:
     parts = family_of(35)
-    for executor in ("processes:1", "processes:2"):
-        start = time.perf_counter()
-        result = what_if(parts, GRIPPER, KIT, VARIANTS, SETTINGS, executor=executor)
-        sweep[executor] = {
-            "seconds": round(time.perf_counter() - start, 2),
-            "ranking": [v.label for v in result.ranking],
-        }
-    sweep["speedup"] = round(sweep["processes:1"]["seconds"] / sweep["processes:2"]["seconds"], 2)
-    print(
-        json.dumps(
-            {
-                "benchmark": "scale",
-                "machine": machine(),
-                "per_part_stage": list(rows.values()),
-                "what_if_8_variants": sweep,
-            },
-            indent=1,
-        )
-    )
+    executors = ["processes:1", "processes:2"]
+    runs = {ex: [] for ex in executors}
+    answers = {}
+    for _ in range(REPEATS):
+        for ex in executors:
+            took, data = sweep_seconds(parts, ex)
+            runs[ex].append(took)
+            answers.setdefault(ex, data)
+    local, local_data = sweep_seconds(parts, "local")
+    best = {ex: min(times) for ex, times in runs.items()}
+    one, two = best["processes:1"], best["processes:2"]
+    return {
+        "variants": len(VARIANTS),
+        "parts": len(parts),
+        "repeats": REPEATS,
+        "processes_1_seconds": round(one, 2),
+        "processes_2_seconds": round(two, 2),
+        "local_seconds_once": round(local, 2),
+        "speedup_processes": round(one / two, 2),
+        "speedup_processes_median_runs": round(
+            statistics.median(runs["processes:1"]) / statistics.median(runs["processes:2"]), 2
+        ),
+        "all_runs_seconds": {ex: [round(t, 2) for t in times] for ex, times in runs.items()},
+        "same_results_as_local": all(d == local_data for d in answers.values()),
+        "statuses": [e["status"] for e in (local_data["base"], *local_data["variants"])],
+        "ranking": local_data["ranking"],
+    }
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--only", choices=["stage", "sweep"], default=None)
+    args = ap.parse_args()
+    out = {"benchmark": "scale", "machine": machine()}
+    if args.only in (None, "stage"):
+        before = [round(x, 2) for x in os.getloadavg()]
+        out["per_part_stage"] = stage_rows()
+        out["per_part_stage_load_average_before"] = before
+    if args.only in (None, "sweep"):
+        before = [round(x, 2) for x in os.getloadavg()]
+        out["what_if_8_variants"] = sweep_rows()
+        out["what_if_load_average_before"] = before
+    out["load_average_after"] = [round(x, 2) for x in os.getloadavg()]
+    print(json.dumps(out, indent=1))
 
 
 if __name__ == "__main__":

@@ -17,6 +17,7 @@ the chunking, the retry and the stop that every kind shares.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 import traceback
@@ -33,6 +34,7 @@ __all__ = [
     "BACKENDS",
     "Executor",
     "make_executor",
+    "open_executor",
     "parse_executor",
 ]
 
@@ -431,3 +433,18 @@ class Executor:
 def make_executor(spec: str = "local") -> Executor:
     """Return an :class:`Executor` for a spec such as ``"dask-local:2"``."""
     return Executor(*parse_executor(spec))
+
+
+@contextlib.contextmanager
+def open_executor(executor="local"):
+    """Use an executor for a block of work, opening it only if it is a spec.
+
+    A spec is opened and closed here; an :class:`Executor` the caller has entered is used
+    as it is. One executor then serves several maps (the parts' stage and a sweep's
+    variants) without starting its workers twice.
+    """
+    if isinstance(executor, Executor):
+        yield executor
+        return
+    with make_executor(executor) as ex:
+        yield ex

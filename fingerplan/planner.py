@@ -30,7 +30,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any, Generic, Protocol, TypeVar
 
 from fingerplan.configurations import ConfigurationSet, configurations
-from fingerplan.executors import Outcome, make_executor
+from fingerplan.executors import Outcome, open_executor
 from fingerplan.geometry.kinematics import Chains
 from fingerplan.geometry.placement import PLACEMENT_RULES
 from fingerplan.model import (
@@ -207,7 +207,7 @@ def prepare(
     problem: Problem,
     parts,
     *,
-    executor: str = "local",
+    executor="local",
     poses=None,
     stop: StopRequest | None = None,
     progress=None,
@@ -221,8 +221,9 @@ def prepare(
     problem : Problem
     parts : sequence
         Part files (paths), ``(name, bytes[, type])`` pairs, trimesh meshes or tasks.
-    executor : str
-        ``local``, ``processes[:N]``, ``dask-local[:N]`` or ``dask://HOST:PORT``.
+    executor : str or Executor
+        ``local``, ``processes[:N]``, ``dask-local[:N]`` or ``dask://HOST:PORT``, or an
+        executor the caller has opened (it stays open).
     poses : sequence of (4, 4) or None, optional
         A resting pose per part (None: the stable pose is found).
     stop : StopRequest, optional
@@ -259,7 +260,7 @@ def prepare(
         )
     t = time.perf_counter()
     stopping = None if stop is None else (lambda: stop.requested)
-    with make_executor(executor) as ex:
+    with open_executor(executor) as ex:
         outcomes = ex.map(fn, tasks, on_done=progress, stop=stopping)
     timings["parts"] = time.perf_counter() - t
     stages: list = []

@@ -15,8 +15,17 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from fingerplan.executors import make_executor
-from fingerplan.model import InputError, Kit, Module, Settings, load_gripper, load_kit
+from fingerplan.executors import open_executor
+from fingerplan.geometry.checks import CheckResult
+from fingerplan.model import (
+    InputError,
+    Kit,
+    Module,
+    PlanStatus,
+    Settings,
+    load_gripper,
+    load_kit,
+)
 from fingerplan.model.sequences import count_sequences
 from fingerplan.pipeline import as_task
 from fingerplan.planner import Cover, Prepared, Problem, candidates_for, plan, prepare
@@ -276,10 +285,22 @@ def _variant(problem: Problem) -> dict:
     }
 
 
-def _variant_stage(variant, stages, gripper, settings) -> tuple:
-    """Compute the candidates of one kit variant, ``(kit, valid chains)`` (runs on a worker)."""
-    kit, chains = variant
-    return candidates_for(stages, chains, gripper, kit, settings)
+def _travelling(problem: Problem) -> Problem:
+    """Return the problem as it travels to a worker: the valid chains, not every sequence.
+
+    The plan needs only the configurations the gripper accepts; the variant's summary
+    (how many sequences there are) is taken in the client before.
+    """
+    config_set = problem.configurations
+    if config_set is None:
+        return problem
+    valid = config_set.valid
+    slim = replace(
+        config_set,
+        sequences=valid.sequences,
+        checks=CheckResult(np.zeros(len(valid), dtype=np.int8)),
+    )
+    return replace(problem, configurations=slim)
 
 
 def _summary(plan, extra) -> dict:
@@ -292,6 +313,94 @@ def _summary(plan, extra) -> dict:
         "plan": [c.configuration.label for c in plan.configurations],
         **extra,
     }
+
+
+def _not_planned(extra) -> dict:
+    """Return the summary of a variant whose plan was given up (the study was stopped)."""
+    return {
+        "gripped": 0,
+        "configurations": 0,
+        "utility": 0.0,
+        "status": str(PlanStatus.NOT_SOLVED),
+        "plan": [],
+        **extra,
+    }
+
+
+def _build_variant(kit: Kit, gripper, settings) -> tuple:
+    """Build one variant's problem (a task): ``(travelling problem, widths, summary)``."""
+    problem = Problem.build(gripper, kit, settings)
+    if problem.path == "enumerate":
+        extra = _variant(problem)
+    else:
+        extra = {"sequences": count_sequences(problem.kit), "valid": None}
+    return _travelling(problem), problem.widths(), extra
+
+
+def _value(outcome, label):
+    """Return a task's value, or raise its failure as the variant's."""
+    if not outcome.ok:
+        log.debug("kit variant %s failed:\n%s", label, outcome.error)
+        first = outcome.error.splitlines()[0]
+        raise InputError(f"planning the variant failed: {first}", label)
+    return outcome.value
+
+
+def _size(problem: Problem) -> int:
+    """How much work a variant's plan is, roughly: its valid chains (the most if unknown)."""
+    chains = problem.chains
+    return 10**9 if chains is None else len(chains)
+
+
+def plan_variant(
+    problem: Problem,
+    stages,
+    *,
+    threads: int | None = None,
+    keep_plan: bool = False,
+    stop: StopRequest | None = None,
+) -> tuple:
+    """Plan one kit variant's whole cover: candidates, verified cover, summary (one task).
+
+    A module-level function of picklable arguments, so each variant of a sweep is one
+    task on the executor: its candidates, its cover and its verifiers all run on the
+    worker, and only the summary (and the plan, if asked for) comes back.
+
+    Parameters
+    ----------
+    problem : Problem
+        The variant (its valid chains, on the enumeration path).
+    stages : sequence of PartGrasps
+        The family's grasps, found once for every variant.
+    threads : int, optional
+        CP-SAT search workers of this task (a worker process is one core: 1); default
+        the problem's settings.
+    keep_plan : bool
+        Return the whole plan too.
+    stop : StopRequest, optional
+        Only in the client's own process (local executor).
+
+    Returns
+    -------
+    (summary dict, Plan or None)
+    """
+    if threads is not None and threads != problem.settings.workers:
+        problem = replace(problem, settings=problem.settings.replace(workers=threads))
+    started = time.perf_counter()
+    stages = tuple(stages)
+    candidates = None
+    if problem.path == "enumerate":
+        chains = problem.chains
+        assert chains is not None
+        candidates = candidates_for(stages, chains, problem.gripper, problem.kit, problem.settings)
+    ready = Prepared(stages, candidates, {}, started)
+    result = plan(problem, ready, Cover(pareto=False), stop=stop)
+    return _summary(result, {}), (result if keep_plan else None)
+
+
+def _plan_task(problem: Problem, stages, threads, keep_plan) -> tuple:
+    """Plan a variant on a worker (no stop request travels there)."""
+    return plan_variant(problem, stages, threads=threads, keep_plan=keep_plan)
 
 
 def what_if(
@@ -320,12 +429,15 @@ def what_if(
     candidates : sequence, optional
         Single changes to try one by one and rank (default when ``changes`` is empty: one
         more of each module type).
-    executor : str
-        Where variants (and the parts' grasp search) run.
+    executor : str or Executor
+        Where the parts' grasp search and the variants run: each variant's whole plan
+        (candidates, cover, verifiers) is one task.
     keep_plans : bool
         Keep every variant's full :class:`~fingerplan.plan.Plan`.
     stop : StopRequest, optional
-        Once requested, each remaining solve stops with the best plan found so far.
+        Once requested, each remaining solve stops with the best plan found so far (on
+        worker processes or Dask, the variants not yet planned are given up and reported
+        ``NOT_SOLVED``).
 
     Returns
     -------
@@ -340,41 +452,51 @@ def what_if(
     groups += [[c] for c in (candidates or [])]
     kits = [base_kit] + [apply_changes(base_kit, g) for g in groups]
     labels = ["base"] + [" + ".join(KitChange.parse(c).label for c in g) for g in groups]
-    problems = [Problem.build(gripper, k, settings) for k in kits]
-    # The parts' grasps do not depend on the kit beyond its reach: find them once, for
-    # the widest span any variant reaches (any width, if a variant is beyond enumeration).
-    spans = [p.widths() for p in problems]
-    widths = (min(s[0] for s in spans), max(s[1] for s in spans))
-    enumerable = [p for p in problems if p.path == "enumerate"]
     tasks = [as_task(item, i) for i, item in enumerate(parts)]
-    grasps = prepare(
-        problems[0], tasks, executor=executor, stop=stop, grasps_only=True, widths=widths
-    )
-    # Workers get each variant's kit and valid chains, not its whole enumeration.
-    stage_fn = functools.partial(
-        _variant_stage, stages=grasps.stages, gripper=gripper, settings=settings
-    )
-    with make_executor(executor) as ex:
-        prepared = iter(ex.map(stage_fn, [(p.kit, p.chains) for p in enumerable]))
-    results = []
-    for problem, label in zip(problems, labels, strict=True):
-        if problem.path == "sequence":
-            # Beyond enumeration: the sequence model decides the configurations.
-            extra: dict = {"sequences": count_sequences(problem.kit), "valid": None}
-            ready = grasps
-        else:
-            outcome = next(prepared)
-            if not outcome.ok:
-                log.debug("kit variant %s failed:\n%s", label, outcome.error)
-                first = outcome.error.splitlines()[0]
-                raise InputError(f"planning the variant failed: {first}", label)
-            extra = _variant(problem)
-            ready = Prepared(grasps.stages, outcome.value, dict(grasps.timings), grasps.started)
-        result = plan(problem, ready, Cover(pareto=False), stop=stop)
-        extra = {**extra, "model": str(problem.path)}
-        results.append(
-            Variant(label, problem.kit, _summary(result, extra), result if keep_plans else None)
+    stopping = None if stop is None else (lambda: stop.requested)
+    with open_executor(executor) as ex:
+        # Each variant's sequences are enumerated and checked where it is built, and only
+        # the valid ones come back.
+        build = functools.partial(_build_variant, gripper=gripper, settings=settings)
+        built = [_value(o, label) for o, label in zip(ex.map(build, kits), labels, strict=True)]
+        problems = [b[0] for b in built]
+        extras = [b[2] for b in built]
+        # The parts' grasps do not depend on the kit beyond its reach: find them once, for
+        # the widest span any variant reaches (any width, if a variant is beyond
+        # enumeration).
+        widths = (min(b[1][0] for b in built), max(b[1][1] for b in built))
+        grasps = prepare(
+            problems[0], tasks, executor=ex, stop=stop, grasps_only=True, widths=widths
         )
+        # Each variant's whole plan is one task: candidates, cover and verifiers run on
+        # the worker. In this process (local) every solve sees the stop request and ends
+        # with its best plan so far; workers cannot, so a stop gives up the variants not
+        # yet planned. A worker process is one core: its CP-SAT search runs on one thread
+        # (a proven optimum does not depend on the number of search workers). The largest
+        # variants go first, so that no worker is left with a long one at the end.
+        order = sorted(range(len(problems)), key=lambda i: -_size(problems[i]))
+        if ex.backend.inline:
+            fn = functools.partial(
+                plan_variant, stages=grasps.stages, keep_plan=keep_plans, stop=stop
+            )
+            done = ex.map(fn, [problems[i] for i in order])
+        else:
+            fn = functools.partial(
+                _plan_task, stages=grasps.stages, threads=1, keep_plan=keep_plans
+            )
+            done = ex.map(fn, [problems[i] for i in order], stop=stopping)
+        outcomes: list = [None] * len(problems)
+        for i, outcome in zip(order, done, strict=True):
+            outcomes[i] = outcome
+    results = []
+    for problem, label, extra, outcome in zip(problems, labels, extras, outcomes, strict=True):
+        extra = {**extra, "model": str(problem.path)}
+        if not outcome.ok and outcome.error == "stopped":
+            summary, kept = _not_planned(extra), None
+        else:
+            summary, kept = _value(outcome, label)
+            summary = {**summary, **extra}
+        results.append(Variant(label, problem.kit, summary, kept))
     base, variants = results[0], tuple(results[1:])
     ranking = tuple(sorted(variants, key=lambda v: v.key(), reverse=True))
     return WhatIf(base, variants, ranking, time.perf_counter() - start, parts=len(tasks))

@@ -1,3 +1,5 @@
+import json
+
 import pytest
 
 from fingerplan.model import InputError, load_kit
@@ -62,3 +64,33 @@ def test_default_candidates_rank_one_more_of_each_module(small_family, quick):
     assert len(result.variants) == len(kit.modules) - 1
     keys = [v.key() for v in result.ranking]
     assert keys == sorted(keys, reverse=True)
+
+
+@pytest.mark.slow
+def test_a_sweep_on_worker_processes_gives_the_serial_results(small_family, quick):
+    # Each variant's whole plan is one task: on two worker processes (one CP-SAT thread
+    # each) the study must say exactly what the serial one in this process says.
+    changes = ["remove:C_3", "count:B_1=+1", ["remove:C_1", "remove:C_2"]]
+    parts = small_family[:3]
+    serial = what_if(parts, "schunk-egl-90", "wbk-paper", changes, quick, keep_plans=True)
+    spread = what_if(
+        parts,
+        "schunk-egl-90",
+        "wbk-paper",
+        changes,
+        quick,
+        executor="processes:2",
+        keep_plans=True,
+    )
+    a, b = serial.to_dict(), spread.to_dict()
+    for data in (a, b):  # timings aside
+        data.pop("seconds")
+        for entry in (data["base"], *data["variants"]):
+            entry.pop("configurations_seconds")
+    assert a == b
+    assert all(v.summary["status"] == "OPTIMAL" for v in (serial.base, *serial.variants))
+    # The plans themselves as plan.json, timings and the CP-SAT thread count aside.
+    for x, y in zip((serial.base, *serial.variants), (spread.base, *spread.variants), strict=True):
+        px, py = (json.loads(v.plan.to_json(timings=False)) for v in (x, y))
+        px["settings"].pop("workers"), py["settings"].pop("workers")
+        assert px == py
