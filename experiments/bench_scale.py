@@ -98,7 +98,7 @@ def sweep_seconds(parts, executor) -> tuple:
     took = time.perf_counter() - start
     data = result.to_dict()
     for entry in (data["base"], *data["variants"]):
-        entry.pop("configurations_seconds")
+        entry.pop("configurations_seconds", None)
     data.pop("seconds")
     return took, data
 

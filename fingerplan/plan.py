@@ -28,6 +28,8 @@ import numpy as np
 from fingerplan import __version__
 from fingerplan.geometry.kinematics import Chains
 from fingerplan.results import (
+    DesignPoint,
+    DesignReport,
     Grip,
     Objective,
     ParetoPoint,
@@ -58,6 +60,7 @@ __all__ = [
     "grasp_json",
     "configuration_json",
     "utility_dict",
+    "design_json",
     "record_json",
 ]
 
@@ -297,7 +300,69 @@ def record_json(record) -> dict:
 # -- the plan ---------------------------------------------------------------------------------
 
 
-PLAN_RESULTS: dict[str, Callable[[Any], dict]] = {}
+# -- kit design -------------------------------------------------------------------------------
+
+
+def _design_point_json(point: DesignPoint) -> dict:
+    out: dict[str, Any] = {}
+    if point.front:
+        out["front"] = point.front
+        out["limit"] = None if point.limit is None else round(float(point.limit), DIGITS)
+    out.update(
+        {
+            "counts": {k: int(v) for k, v in point.counts.items()},
+            "cost": round(float(point.cost), DIGITS),
+            "gripped": int(point.gripped),
+            "configurations": int(point.configurations),
+            "utility": round(float(point.utility), DIGITS),
+            "status": str(point.status),
+            "plan": list(point.configuration_labels),
+        }
+    )
+    return out
+
+
+def design_json(report: DesignReport, seconds: bool = True) -> dict:
+    """Return what kit design found as a JSON-ready dict (``design.json``, ``--json``).
+
+    Parameters
+    ----------
+    report : DesignReport
+    seconds : bool
+        Include wall times (plan.json's ``design`` entry leaves them out).
+    """
+    design, start = report.design, report.start
+    stages = []
+    for stage in report.stages:
+        entry = {k: v for k, v in stage.items() if seconds or k != "seconds"}
+        stages.append(entry)
+    out: dict[str, Any] = {
+        "status": str(report.status),
+        "objective": report.objective,
+        "currency": report.currency,
+        "space": report.space,
+        "design": _design_point_json(design),
+        "starting_kit": _design_point_json(start),
+        "comparison": {
+            "gripped": design.gripped - start.gripped,
+            "configurations": design.configurations - start.configurations,
+            "utility": round(design.utility - start.utility, DIGITS),
+            "cost": round(design.cost - start.cost, DIGITS),
+        },
+        "bounds": dict(report.bounds),
+        "fronts": [_design_point_json(p) for p in report.fronts],
+        "stages": stages,
+        "solver": dict(report.solver),
+        "notes": list(report.notes),
+    }
+    if seconds:
+        out["seconds"] = {k: round(float(v), 3) for k, v in report.seconds.items()}
+    return out
+
+
+PLAN_RESULTS: dict[str, Callable[[Any], dict]] = {
+    "design": lambda report: {"design": design_json(report, seconds=False)}
+}
 """Optional per-plan results (stock, cost): :class:`Plan` field -> plan.json fields."""
 
 

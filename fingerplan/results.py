@@ -39,6 +39,8 @@ __all__ = [
     "SequenceModelReport",
     "SolverReport",
     "ParetoPoint",
+    "DesignPoint",
+    "DesignReport",
     "Plan",
 ]
 
@@ -451,6 +453,87 @@ class ParetoPoint(_JsonFields):
 
 
 @dataclass(frozen=True, eq=False, slots=True)
+class DesignPoint:
+    """A kit of a design space and what its plan achieves.
+
+    Attributes
+    ----------
+    counts : dict
+        Count per finger of each module type of the space (0 where the kit has none).
+    cost : float
+        One finger set, base and tip included where priced (the kit holds two sets).
+    gripped, configurations : int
+    utility : float
+        Summed over the gripped parts (1..5 each), as the planner scores the kit.
+    status : PlanStatus
+        ``OPTIMAL`` when this point is proven over the space (for a front: given its
+        constraint), ``FEASIBLE`` when verified but not proven.
+    front : str
+        ``""`` for the design itself, else the front (``cost_configurations``,
+        ``cost_utility``) the point is on.
+    limit : int or float or None
+        The point's constraint: at most this many configurations, or at most this cost.
+    configuration_labels : tuple of str
+        The configurations of its plan.
+    """
+
+    counts: Mapping[str, int]
+    cost: float
+    gripped: int
+    configurations: int
+    utility: float
+    status: PlanStatus
+    front: str = ""
+    limit: float | None = None
+    configuration_labels: tuple = ()
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class DesignReport:
+    """What kit design found: the designed kit, over which space, proven how far.
+
+    Attributes
+    ----------
+    status : PlanStatus
+        ``OPTIMAL``: no kit of the space is better (every stage proven, the optimum within
+        the enumerated cost, gripped and configurations at their bounds); ``FEASIBLE``:
+        verified, not proven (``notes`` say why, ``bounds`` how far it may be off).
+    space : dict
+        The design space (:meth:`~fingerplan.design_space.DesignSpace.to_dict`).
+    design : DesignPoint
+        The designed kit, as the design model found it.
+    start : DesignPoint
+        The starting kit, planned as it is.
+    bounds : dict
+        ``gripped_at_most``, ``configurations_at_least`` (relaxations over the whole
+        space), ``exact_up_to_cost`` (every kit of at most this cost is modelled exactly).
+    objective : str
+        ``lexicographic`` or the weights.
+    fronts : tuple of DesignPoint
+    stages : tuple of dict
+        Per stage: name, status, value, bound, iterations, seconds.
+    solver : dict
+        Universe size, candidates, oracle calls, cuts, spans refined.
+    notes : tuple of str
+    currency : str
+    seconds : dict
+    """
+
+    status: PlanStatus
+    space: Mapping[str, Any]
+    design: DesignPoint
+    start: DesignPoint
+    bounds: Mapping[str, Any]
+    objective: str
+    fronts: tuple = ()
+    stages: tuple = ()
+    solver: Mapping[str, Any] = field(default_factory=dict)
+    notes: tuple = ()
+    currency: str = ""
+    seconds: Mapping[str, float] = field(default_factory=dict)
+
+
+@dataclass(frozen=True, eq=False, slots=True)
 class Plan:
     """A family plan: configurations, what each part uses, and how it was found.
 
@@ -474,6 +557,9 @@ class Plan:
         True when the run was stopped early and this is the best plan found so far.
     scenes : dict
         Data to draw each gripped part in its configuration (see :meth:`scene`).
+    design : DesignReport or None
+        For the plan of a designed kit: the design it comes from (``fingerplan
+        kit-design``).
     """
 
     kit: Kit
@@ -489,6 +575,7 @@ class Plan:
     timings: Mapping[str, float]
     interrupted: bool = False
     scenes: Mapping[str, Any] = field(default_factory=dict)
+    design: DesignReport | None = None
 
     @property
     def gripped(self) -> int:
