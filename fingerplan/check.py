@@ -23,6 +23,7 @@ where its key is present, so plans written before the result existed still check
 from __future__ import annotations
 
 import json
+import math
 from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -328,3 +329,73 @@ def _check_mesh(where, mesh, transform, right, part, config, settings, sample) -
                 problems.append(f"{where}: {side} module {module} meets the part {phase}")
                 break
     return problems
+
+
+# -- optional results -------------------------------------------------------------------------
+
+
+def _check_design(data: dict, context: CheckContext) -> list:
+    """Check a designed kit's claims against its own plan and its design space.
+
+    The counts lie within the space's bounds (a module and its mirror alike), the plan's kit
+    holds exactly them, its modules are the space's, the cost is the prices times the
+    counts, the parts gripped, configurations and utility claimed are the plan's, and a
+    design said to be optimal meets the conditions of its proof (gripped and configurations
+    at their relaxation bounds, its cost within the cost modelled exactly).
+    """
+    problems = []
+    entry = data["design"]
+    space, design = entry.get("space", {}), entry.get("design", {})
+    counts = design.get("counts", {})
+    modules = {m["name"]: m for m in space.get("modules", [])}
+    for group in space.get("groups", []):
+        values = {int(counts.get(n, 0)) for n in group["modules"]}
+        if len(values) != 1:
+            problems.append(f"design: {' and '.join(group['modules'])} have different counts")
+            continue
+        value = values.pop()
+        if not group["min"] <= value <= group["max"]:
+            problems.append(
+                f"design: {'/'.join(group['modules'])} = {value} is outside "
+                f"{group['min']}..{group['max']}"
+            )
+    unknown = sorted(set(counts) - set(modules))
+    if unknown:
+        problems.append(f"design: counts of modules not in the space: {unknown}")
+    held = {n: int(c) for n, c in data["kit"]["counts"].items() if c}
+    claimed = {n: int(c) for n, c in counts.items() if c}
+    if held != claimed:
+        problems.append(f"design: the plan's kit holds {held}, the design says {claimed}")
+    kit = context.kit
+    if kit is not None:
+        for module in kit.modules:
+            own = modules.get(module.name)
+            if own is not None and abs(module.length - own["length"]) > TOL:
+                problems.append(f"design: {module.name} is not the space's module of that name")
+    cost = float(space.get("base_and_tip_price", 0.0)) + sum(
+        float(modules[n]["price"]) * c for n, c in claimed.items() if n in modules
+    )
+    if abs(cost - float(design.get("cost", math.nan))) > 1e-6:
+        problems.append(f"design: cost {design.get('cost')} but the prices give {cost:g}")
+    objective = data["objective"]
+    for key in ("gripped", "configurations"):
+        if design.get(key) != objective.get(key):
+            problems.append(
+                f"design: claims {key} {design.get(key)}, the plan {objective.get(key)}"
+            )
+    if abs(float(design.get("utility", math.nan)) - float(objective.get("utility"))) > 1e-6:
+        problems.append("design: the utility claimed is not the plan's")
+    if not known(PlanStatus, entry.get("status")):
+        problems.append(f"design: unknown status {entry.get('status')!r}")
+    bounds = entry.get("bounds", {})
+    if entry.get("status") == PlanStatus.OPTIMAL:
+        if design.get("gripped") != bounds.get("gripped_at_most"):
+            problems.append("design: optimal, yet gripped is below its bound")
+        if design.get("configurations") != bounds.get("configurations_at_least"):
+            problems.append("design: optimal, yet configurations are above their bound")
+        if float(design.get("cost", math.inf)) > float(bounds.get("exact_up_to_cost", -1)) + 1e-9:
+            problems.append("design: optimal, yet its cost is beyond the cost modelled exactly")
+    return problems
+
+
+PLAN_CHECKS["design"] = _check_design

@@ -13,7 +13,7 @@ import logging
 import sys
 
 from fingerplan.model import DEFAULT_GRIPPER, DEFAULT_KIT, FingerplanError, Settings
-from fingerplan.model.settings import UNITS_TO_MM
+from fingerplan.model.settings import DESIGN_TIME_LIMIT, UNITS_TO_MM
 
 EXIT_OK, EXIT_PARTIAL, EXIT_USAGE = 0, 1, 2
 
@@ -515,6 +515,112 @@ def cmd_whatif(args) -> int:
     return EXIT_OK
 
 
+# -- kit-design -----------------------------------------------------------------------------
+
+
+def cmd_kit_design(args) -> int:
+    """Design the kit for a part family: counts (and lengths) chosen by the optimiser."""
+    from fingerplan.design_space import Bounds
+    from fingerplan.kitdesign import design_kit
+    from fingerplan.stop import stopping_on_sigint
+
+    bounds = Bounds(
+        max_count=args.max_count,
+        min_count=args.min_count,
+        lengths=args.lengths,
+        prices=args.prices,
+    )
+    settings = _settings(args)
+    quiet = _quiet(args)
+
+    def step(text):
+        if not quiet:
+            sys.stderr.write(f"kit-design: {text}\n")
+
+    with stopping_on_sigint() as stop:
+        design = design_kit(
+            args.parts,
+            args.gripper,
+            args.from_kit,
+            bounds,
+            settings,
+            weights=args.objective,
+            executor=args.executor,
+            stop=stop,
+            step=step,
+            fronts=not args.no_fronts,
+        )
+    data = design.to_dict()
+    written = design.write(args.out, renders=not args.no_render) if args.out else None
+    if args.json:
+        from fingerplan.outputs import atomic_write
+
+        text = json.dumps(data, indent=2) + "\n"
+        if args.json == "-":
+            sys.stdout.write(text)
+        else:
+            atomic_write(args.json, text)
+    if args.json != "-":
+        _print_design(data)
+        if written:
+            print(
+                f"wrote {written['kit']}, {written['design']}, {written['report']} and "
+                f"{len(written['plans'])} plan file(s)"
+            )
+    missed = [p for p in design.plan.parts if p.status != "gripped"]
+    unfinished = design.status != "OPTIMAL" or design.plan.interrupted
+    return EXIT_PARTIAL if missed or unfinished else EXIT_OK
+
+
+def _print_design(data) -> None:
+    from rich.table import Table
+
+    design, start = data["design"], data["starting_kit"]
+    unit = data["currency"]
+    table = Table(title=f"kit design: {data['status']} ({data['objective']})")
+    for col in ("kit", "modules per finger", "cost", "gripped", "configurations", "utility"):
+        table.add_column(col)
+    for label, entry in ((data["space"]["starting_kit"], start), ("designed", design)):
+        counts = ", ".join(f"{n} x{c}" for n, c in entry["counts"].items() if c) or "none"
+        table.add_row(
+            label,
+            counts,
+            f"{entry['cost']:g} {unit}",
+            str(entry["gripped"]),
+            str(entry["configurations"]),
+            f"{entry['utility']:.2f}",
+        )
+    console = _console()
+    console.print(table)
+    for label in design["plan"]:
+        console.print(f"  configuration {label}")
+    if data["fronts"]:
+        front = Table(title="fronts")
+        for col in ("front", "limit", "cost", "configurations", "utility", "status", "counts"):
+            front.add_column(col)
+        for point in data["fronts"]:
+            counts = ", ".join(f"{n} x{c}" for n, c in point["counts"].items() if c)
+            front.add_row(
+                point["front"],
+                f"{point['limit']:g}",
+                f"{point['cost']:g}",
+                str(point["configurations"]),
+                f"{point['utility']:.2f}",
+                point["status"],
+                counts,
+            )
+        console.print(front)
+    bounds = data["bounds"]
+    console.print(
+        f"proven over every kit of the space ({data['space']['designs']:,} count vectors): "
+        f"gripped <= {bounds['gripped_at_most']}, configurations >= "
+        f"{bounds['configurations_at_least']}, every kit of cost <= "
+        f"{bounds['exact_up_to_cost']:g} modelled exactly"
+    )
+    for note in data["notes"]:
+        console.print(f"note: {note}")
+
+
 # -- check ----------------------------------------------------------------------------------
 
 
@@ -658,6 +764,55 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=cmd_whatif)
+
+    p = sub.add_parser(
+        "kit-design", help="choose the kit (module counts and lengths) for a part family"
+    )
+    p.add_argument("parts", nargs="+", metavar="PART", help="part files")
+    p.add_argument("--gripper", default=DEFAULT_GRIPPER, help="gripper name or .toml path")
+    p.add_argument(
+        "--from",
+        dest="from_kit",
+        default=DEFAULT_KIT,
+        metavar="KIT",
+        help="the starting kit (its module types, base and fingertip): name or .toml path",
+    )
+    p.add_argument(
+        "--max-count",
+        default=None,
+        metavar="N[,M=N...]",
+        help="most of each module per finger (default 4); M=N for one module",
+    )
+    p.add_argument(
+        "--min-count", default=None, metavar="N[,M=N...]", help="least of each module (default 0)"
+    )
+    p.add_argument(
+        "--lengths",
+        default=None,
+        metavar="[M=]L,L,...",
+        help="standard lengths of the straight modules, mm (M: the module they copy)",
+    )
+    p.add_argument("--prices", default=None, metavar="M=P,...", help="prices the kit lacks")
+    p.add_argument(
+        "--objective",
+        default=None,
+        metavar="TERM=W,...",
+        help="weights of gripped, configurations, cost, utility (default: lexicographic)",
+    )
+    _add_part_options(p)
+    p.add_argument("--top", type=int, default=DEFAULTS.top_grasps, help="grasps kept per part")
+    p.add_argument("--weights", default=None, help="utility weights, e.g. projection=0.3,...")
+    p.add_argument(
+        "--max-configs", type=int, default=DEFAULTS.max_configs, help="at most this many"
+    )
+    _add_solver_options(p, f"seconds for the whole design (default {DESIGN_TIME_LIMIT:g})")
+    p.set_defaults(time_limit=DESIGN_TIME_LIMIT)
+    p.add_argument("--executor", default="local", help="where parts are prepared")
+    p.add_argument("--out", metavar="DIR", help="write kit.toml, design.json, plan.json, report")
+    p.add_argument("--json", metavar="FILE", help="write design.json there ('-': stdout)")
+    p.add_argument("--no-render", action="store_true", help="skip the 3-D renders")
+    p.add_argument("--no-fronts", action="store_true", help="skip the cost fronts")
+    p.set_defaults(func=cmd_kit_design)
 
     p = sub.add_parser("check", help="re-check a plan.json without the optimiser")
     p.add_argument("plan", help="a plan.json file")

@@ -47,7 +47,6 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
-from ortools.sat.python import cp_model
 
 from fingerplan.design_space import Bounds, DesignSpace, Universe, universe
 from fingerplan.executors import open_executor
@@ -61,6 +60,7 @@ from fingerplan.model import (
     load_kit,
 )
 from fingerplan.model.kitfile import kit_toml
+from fingerplan.model.settings import DESIGN_TIME_LIMIT
 from fingerplan.model.utility import CRITERIA, ScoreRanges, flexibility_levels, level
 from fingerplan.pipeline import PartGrasps, as_task, candidate_stage
 from fingerplan.planner import Cover, Problem, plan, prepare
@@ -72,6 +72,7 @@ from fingerplan.solvers.kit_design import (
     DesignSettings,
     DesignSolver,
     SpanCut,
+    hitting_points,
 )
 from fingerplan.stop import StopRequest
 from fingerplan.verify import CandidatePool, VerifierChain
@@ -339,11 +340,11 @@ class _Run:
         limit = self.settings.max_configs
         grippable = len(intervals)
         if limit is not None and intervals:
-            grippable = _hitting(intervals, points, most=limit)[0]
+            grippable = hitting_points(intervals, points, most=limit)[0]
         want = grippable if target is None else target
         if want == 0:
             return grippable, 0
-        return grippable, _hitting(intervals, points, least_for=want)[1]
+        return grippable, hitting_points(intervals, points, least_for=want)[1]
 
     # -- the model over one budget ----------------------------------------------------------
 
@@ -512,39 +513,6 @@ def _integer_weights(weights: dict | None, scale: int) -> dict | None:
     return {k: int(round(terms[k] * unit)) * factor[k] for k in OBJECTIVE_TERMS}
 
 
-def _hitting(intervals, points, most: int | None = None, least_for: int | None = None):
-    """Return ``(parts hit, points used)`` of points hitting the parts' interval unions.
-
-    With ``most``: the most parts that many points hit; with ``least_for``: the fewest
-    points hitting that many parts.
-    """
-    m = cp_model.CpModel()
-    use = [m.new_bool_var(f"point_{i}") for i in range(len(points))]
-    hit = []
-    for k, part in enumerate(intervals):
-        h = m.new_bool_var(f"hit_{k}")
-        covering = [use[i] for i, x in enumerate(points) if any(lo <= x <= hi for lo, hi in part)]
-        if covering:
-            m.add_bool_or(covering).only_enforce_if(h)
-        else:
-            m.add(h == 0)
-        hit.append(h)
-    if most is not None:
-        m.add(sum(use) <= most)
-        m.maximize(sum(hit))
-    else:
-        m.add(sum(hit) >= int(least_for or 0))
-        m.minimize(sum(use))
-    solver = cp_model.CpSolver()
-    solver.parameters.max_time_in_seconds = 30.0
-    solver.parameters.num_workers = 1
-    code = solver.solve(m)
-    if code != cp_model.OPTIMAL:
-        # Not proven: fall back to the trivial bounds.
-        return (len(intervals), 1) if least_for is None else (least_for, 1)
-    return int(sum(solver.value(h) for h in hit)), int(sum(solver.value(u) for u in use))
-
-
 def _plan_point(
     space: DesignSpace, plan_: Plan, counts, status, front="", limit=None
 ) -> DesignPoint:
@@ -628,7 +596,8 @@ def design_kit(
         ``max_count``, ``min_count``, ``lengths``, ``prices`` (see
         :class:`~fingerplan.design_space.Bounds`).
     settings : Settings, optional
-        ``time_limit`` is the whole design's (default 300 s); the rest as for a plan.
+        ``time_limit`` is the whole design's (default
+        :data:`~fingerplan.model.settings.DESIGN_TIME_LIMIT`); the rest as for a plan.
     weights : dict or str, optional
         ``{gripped, configurations, cost, utility}`` weights of one weighted objective
         (per part, per configuration, per unit of cost, per utility point); default
@@ -647,7 +616,7 @@ def design_kit(
     -------
     KitDesign
     """
-    settings = settings or Settings(time_limit=300.0)
+    settings = settings or Settings(time_limit=DESIGN_TIME_LIMIT)
     gripper, start_kit = load_gripper(gripper), load_kit(kit)
     if isinstance(bounds, dict):
         bounds = Bounds(**bounds)
@@ -673,6 +642,7 @@ def design_kit(
         step_cost = int(max(1, np.rint(space.group_prices() * run.scale).min(initial=1)))
         result = _search(run, budget, step_cost, g_ub, say)
         solution, data, solver, u, candidates, budget, proven, notes = result
+        run.seconds["to_optimum"] = time.perf_counter() - run.start
         point_fronts: list = []
         if fronts and solution is not None and not weights and not run.stop_requested():
             say("fronts: cost against configurations and utility")

@@ -13,9 +13,12 @@ from dataclasses import dataclass, field
 from .errors import InputError
 from .utility import DEFAULT_WEIGHTS, Weights
 
-__all__ = ["Settings", "UNITS_TO_MM"]
+__all__ = ["Settings", "UNITS_TO_MM", "DESIGN_TIME_LIMIT"]
 
 UNITS_TO_MM = {"mm": 1.0, "cm": 10.0, "m": 1000.0, "in": 25.4}
+
+DESIGN_TIME_LIMIT = 300.0
+"""Seconds for a whole kit design (``fingerplan kit-design``), unless given."""
 
 
 @dataclass(frozen=True, eq=False, slots=True)

@@ -59,6 +59,7 @@ __all__ = [
     "DesignSolver",
     "STAGES",
     "OBJECTIVE_TERMS",
+    "hitting_points",
 ]
 
 STAGES = ("gripped", "configurations", "cost", "utility", "tie_break")
@@ -980,3 +981,47 @@ def _holds_literal(m: cp_model.CpModel, count, need, cache: dict):
         m.add_bool_or([~x for x in parts]).only_enforce_if(~lit)
     cache[key] = lit
     return lit
+
+
+def hitting_points(intervals, points, most: int | None = None, least_for: int | None = None):
+    """Return ``(parts hit, points used)`` of points hitting the parts' interval unions.
+
+    Parameters
+    ----------
+    intervals : list of list of (float, float)
+        Per part, the intervals one point must fall in (any of them) to hit it.
+    points : sequence of float
+        Where points may go: the intervals' right ends suffice (a point moved right to the
+        nearest right end of the intervals holding it still hits them all).
+    most : int, optional
+        Maximise the parts hit with at most this many points.
+    least_for : int, optional
+        Minimise the points hitting at least this many parts.
+
+    Falls back to the trivial bounds (every part, one point) if not proven in 30 s.
+    """
+    m = cp_model.CpModel()
+    use = [m.new_bool_var(f"point_{i}") for i in range(len(points))]
+    hit = []
+    for k, part in enumerate(intervals):
+        h = m.new_bool_var(f"hit_{k}")
+        covering = [use[i] for i, x in enumerate(points) if any(lo <= x <= hi for lo, hi in part)]
+        if covering:
+            m.add_bool_or(covering).only_enforce_if(h)
+        else:
+            m.add(h == 0)
+        hit.append(h)
+    if most is not None:
+        m.add(sum(use) <= most)
+        m.maximize(sum(hit))
+    else:
+        m.add(sum(hit) >= int(least_for or 0))
+        m.minimize(sum(use))
+    solver = cp_model.CpSolver()
+    solver.parameters.max_time_in_seconds = 30.0
+    solver.parameters.num_workers = 1
+    code = solver.solve(m)
+    if code != cp_model.OPTIMAL:
+        # Not proven: fall back to the trivial bounds.
+        return (len(intervals), 1) if least_for is None else (least_for, 1)
+    return int(sum(solver.value(h) for h in hit)), int(sum(solver.value(u) for u in use))
