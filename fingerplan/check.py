@@ -11,8 +11,18 @@ What is checked:
   ``part_to_gripper`` carries into the gripper frame, facing each other along x; the grasp
   normals point along the jaw axis; nothing passes the table; and, when the part file can
   be read, the part rests on the table, stays clear of the housing and no module box enters
-  it at the grasp or along the motion (sampled with trimesh, independently of FCL);
-* every status and reason code is one of the table in :mod:`fingerplan.codes`.
+  it at the grasp or along the motion (sampled with trimesh, independently of FCL): faces
+  flush with the pad plane may touch it within the contact tolerance, every other face
+  keeps the part clearance;
+* every status and reason code is one of the table in :mod:`fingerplan.codes`;
+* the holding model (``holding_model``, when the plan states one): the friction and
+  torsion it names are the settings' and the contacts', its force floor the gripper's
+  minimum, and every gripped part's gripping force is its required force or that floor,
+  within the gripper's maximum;
+* when the plan has fingertip inserts, each insert's STL (beside the plan.json) is a
+  watertight solid of its stated volume inside the kit's blank that keeps its fastening
+  holes and wall, and every part it serves stays out of it at the grasp, while the jaws
+  close and during the descent (sampled, independently of FCL), its contacts on both.
 
 Optional results (a simulation verdict per part, inserts per configuration, stock and cost
 per plan) are checked by the functions registered for their plan.json key in
@@ -44,6 +54,9 @@ TOL = TOLERANCES.check_position
 ANGLE_TOL_DEG = TOLERANCES.check_angle_deg
 """Tolerance on the grasp normals' alignment with the jaw axis (the grasp search uses 2)."""
 
+HERTZ_TORSION_FACTOR = 3 * np.pi / 16
+"""Torsional friction of a Hertzian pressure disc of radius a: (3 pi / 16) mu a."""
+
 
 @dataclass(frozen=True, eq=False, slots=True)
 class CheckContext:
@@ -57,12 +70,15 @@ class CheckContext:
         Loaded from the plan's files or names.
     meshes : dict or None
         Part meshes given to :func:`check_plan`.
+    directory : Path or None
+        Where the plan.json lies (files it names, such as insert STLs, are beside it).
     """
 
     plan: dict
     kit: Any
     gripper: Any
     meshes: dict | None
+    directory: Path | None = None
 
 
 Check = Callable[[dict, CheckContext], list]
@@ -74,8 +90,26 @@ PART_CHECKS: dict[str, Check] = {}
 CONFIGURATION_CHECKS: dict[str, Check] = {}
 """plan.json key of an optional per-configuration result -> its check."""
 
-PLAN_CHECKS: dict[str, Check] = {}
+
+def _check_inserts(data: dict, context: CheckContext) -> list:
+    """Check the plan's fingertip inserts (:func:`fingerplan.inserts.check_inserts`)."""
+    from fingerplan.inserts import check_inserts
+
+    return check_inserts(data, meshes=context.meshes, directory=context.directory)
+
+
+PLAN_CHECKS: dict[str, Check] = {"inserts": _check_inserts}
 """plan.json key of an optional per-plan result -> its check (given the whole plan)."""
+
+
+def _check_simulation(part: dict, context: CheckContext) -> list:
+    """Check a part's recorded simulation (``fingerplan simulate``) from its own numbers."""
+    from fingerplan.physics.check import simulation_problems
+
+    return simulation_problems(part, context.plan)
+
+
+PART_CHECKS["simulation"] = _check_simulation
 
 
 def _registered(registry: dict, entry: dict, context: CheckContext, where: str) -> list:
@@ -106,7 +140,7 @@ def _record(data: dict, key: str, load):
     raise CatalogError(f"the plan's {key} can be found neither at its file nor by name", key)
 
 
-def check_plan(plan, meshes=None, sample: int = 6) -> list:
+def check_plan(plan, meshes=None, sample: int = 6, directory=None) -> list:
     """Verify a plan; return the problems found (an empty list means it is sound).
 
     Parameters
@@ -117,6 +151,8 @@ def check_plan(plan, meshes=None, sample: int = 6) -> list:
         part's file is read (parts whose file cannot be read get no mesh checks).
     sample : int
         Sample points per box edge for the collision re-check.
+    directory : path, optional
+        Where the files the plan names lie (insert STLs); by default beside the plan.json.
 
     Returns
     -------
@@ -132,7 +168,10 @@ def check_plan(plan, meshes=None, sample: int = 6) -> list:
     except FingerplanError as error:
         return [str(error)]
     settings = data["settings"]
-    context = CheckContext(data, kit, gripper, meshes)
+    if directory is None and isinstance(plan, (str, Path)):
+        directory = Path(plan).parent
+    directory = None if directory is None else Path(directory)
+    context = CheckContext(data, kit, gripper, meshes, directory)
     if not known(PlanStatus, data.get("status")):
         problems.append(f"unknown plan status {data.get('status')!r}")
     configs = {c["id"]: c for c in data["configurations"]}
@@ -303,8 +342,14 @@ def _check_mesh(where, mesh, transform, right, part, config, settings, sample) -
     if vertices[:, 2].min() < 0.0:
         problems.append(f"{where}: the part reaches into the gripper housing")
     placed = trimesh.Trimesh(vertices, mesh.faces, process=False)
-    tolerance = float(settings.get("contact_tolerance", 0.1)) + TOLERANCES.check_contact_extra
+    extra = TOLERANCES.check_contact_extra
+    tolerance = float(settings.get("contact_tolerance", 0.1)) + extra
+    # Faces flush with the pad plane may touch the part (within the tolerance); every other
+    # face keeps the part clearance (plans from before it: touching within the tolerance).
+    clearance = float(settings.get("part_clearance", 0.0))
+    grow = clearance - extra if clearance > 0 else -tolerance
     jaw, pre = float(part["jaw_x"]), float(part["pre_grasp_jaw_x"])
+    pad_x = {p["finger"]: float(p["center"][0]) for p in part["pads"]}
     top = vertices[:, 2].min()
     # The boxes at the grasp, swept in closing, and swept in the descent from above.
     at_grasp = right.copy()
@@ -313,12 +358,20 @@ def _check_mesh(where, mesh, transform, right, part, config, settings, sample) -
     descent = right.copy()
     descent[:, :2] += pre - jaw
     descent[:, 4] = np.minimum(descent[:, 4], top - 1.0)
-    for phase, boxes in (("at the grasp", at_grasp), ("closing", closing), ("descent", descent)):
+    phases = (
+        ("at the grasp", at_grasp, 0.0),
+        ("closing", closing, 0.0),
+        ("descent", descent, pre - jaw),
+    )
+    for phase, boxes, shift in phases:
         both = np.concatenate([boxes, mirror_x(boxes)])
-        # Touching within the contact tolerance is allowed, as in the planner.
         inner = both.copy()
-        inner[:, ::2] += tolerance
-        inner[:, 1::2] -= tolerance
+        inner[:, ::2] -= grow
+        inner[:, 1::2] += grow
+        right_flush = np.abs(both[:, 0] - (pad_x["right"] + shift)) <= TOL
+        left_flush = np.abs(both[:, 1] - (pad_x["left"] - shift)) <= TOL
+        inner[right_flush, 0] = both[right_flush, 0] + tolerance
+        inner[left_flush, 1] = both[left_flush, 1] - tolerance
         for k, box in enumerate(inner):
             lo, hi = box[::2], box[1::2]
             inside = np.all((vertices > lo) & (vertices < hi), axis=1)
@@ -329,6 +382,62 @@ def _check_mesh(where, mesh, transform, right, part, config, settings, sample) -
                 problems.append(f"{where}: {side} module {module} meets the part {phase}")
                 break
     return problems
+
+
+def _check_holding_model(data: dict, context: CheckContext) -> list:
+    """Check the plan's holding model against its settings, gripper and gripped parts."""
+    model, settings, gripper = data["holding_model"], data["settings"], context.gripper
+    problems = []
+    mu = float(settings.get("mu", 0.3))
+    if abs(float(model.get("mu", -1)) - mu) > TOLERANCES.check_rigid:
+        problems.append(f"holding model: mu {model.get('mu')} is not the settings' {mu}")
+    torsion = settings.get("torsional_mu")
+    if torsion is None:
+        torsion = HERTZ_TORSION_FACTOR * mu * float(settings.get("soft_contact_radius", 1.0))
+    torsion = float(torsion)
+    if abs(float(model.get("torsional_mu", -1)) - torsion) > TOLERANCES.check_rigid:
+        problems.append(
+            f"holding model: torsional_mu {model.get('torsional_mu')} does not follow from "
+            f"the settings ({torsion:.9g} mm)"
+        )
+    floor = float(model.get("force_floor", -1))
+    if abs(floor - gripper.force_min) > TOLERANCES.check_rigid:
+        problems.append(
+            f"holding model: force floor {model.get('force_floor')} N is not the gripper's "
+            f"minimum gripping force {gripper.force_min:g} N"
+        )
+    for part in data["parts"]:
+        if part.get("status") == PartStatus.GRIPPED and "grasp" in part:
+            problems += _check_forces(part, torsion, max(floor, 0.0), gripper)
+    return problems
+
+
+def _check_forces(part: dict, torsion: float, floor: float, gripper) -> list:
+    """Check a gripped part's torsion and forces against the holding model and gripper."""
+    where = f"part {part['name']}"
+    grasp = part["grasp"]
+    problems = []
+    for contact in grasp.get("contacts", []):
+        stated = contact.get("torsional_mu")
+        if stated is not None and abs(float(stated) - torsion) > TOLERANCES.check_rigid:
+            problems.append(f"{where}: a contact's torsional_mu is not the holding model's")
+            break
+    required, gripping = grasp.get("required_force"), grasp.get("gripping_force")
+    if required is None:
+        return problems + [f"{where}: gripped without a required force"]
+    if required > gripper.force_max + TOLERANCES.check_rigid:
+        problems.append(
+            f"{where}: needs {required} N, more than the gripper's {gripper.force_max:g} N"
+        )
+    if gripping is None or abs(float(gripping) - max(float(required), floor)) > TOL:
+        problems.append(
+            f"{where}: gripping force {gripping} is not the larger of the required force "
+            f"{required} N and the floor {floor:g} N"
+        )
+    return problems
+
+
+PLAN_CHECKS["holding_model"] = _check_holding_model
 
 
 # -- optional results -------------------------------------------------------------------------

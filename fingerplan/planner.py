@@ -277,9 +277,7 @@ def prepare(
     timings["grasps"] = sum(s.seconds.get("total", 0.0) for s in stages)
     if with_candidates:
         timings["candidates"] = sum(c.seconds for c in candidates if c is not None)
-    return Prepared(
-        tuple(stages), tuple(candidates) if with_candidates else None, timings, started
-    )
+    return Prepared(tuple(stages), tuple(candidates) if with_candidates else None, timings, started)
 
 
 R = TypeVar("R", covariant=True)
@@ -354,9 +352,7 @@ class Rank:
         independent = config_set.checks.counts()
         t = time.perf_counter()
         if cand is not None:
-            pool = CandidatePool(
-                [stage], [cand], chains, problem.gripper, problem.settings
-            )
+            pool = CandidatePool([stage], [cand], chains, problem.gripper, problem.settings)
             ranked, dependent = rank_configurations(
                 stage, cand, chains, VerifierChain(pool, problem.verifiers)
             )
@@ -410,8 +406,13 @@ def plan(
     """
     result = goal.run(problem, prepared, stop, solver_progress)
     if isinstance(result, Plan):
-        timings = {**prepared.timings, **result.timings}
+        planned: Plan = result
+        if problem.settings.inserts != "never":
+            from fingerplan.inserts import plan_inserts
+
+            planned = plan_inserts(planned)
+        timings = {**prepared.timings, **planned.timings}
         timings["total"] = time.perf_counter() - prepared.started
-        interrupted = result.interrupted or (stop is not None and stop.requested)
-        result = replace(result, timings=timings, interrupted=interrupted)  # type: ignore[assignment]
+        interrupted = planned.interrupted or (stop is not None and stop.requested)
+        result = replace(planned, timings=timings, interrupted=interrupted)  # type: ignore[assignment]
     return result

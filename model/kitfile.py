@@ -120,6 +120,21 @@ def kit_toml(kit: Kit, prices: dict | None = None, currency: str = "", header: s
         out.append(f"price = {_number(prices[tip.name])}")
     if tip.source:
         out.append(f"source = {_text(tip.source)}")
+    insert = getattr(tip, "insert", None)
+    if insert is not None:
+        out += ["", "[tip.insert]", f"size = {_vector(insert.size)}"]
+        holes = [
+            f"{{ center = {_vector(row[:2])}, diameter = {_number(row[2])}, "
+            f"depth = {_number(row[3])} }}"
+            for row in np.asarray(insert.keepouts, dtype=float).reshape(-1, 4)
+        ]
+        out.append("keepouts = [" + ", ".join(holes) + "]")
+        for key in ("min_wall", "clearance", "density"):
+            out.append(f"{key} = {_number(getattr(insert, key))}")
+        if insert.assumed:
+            out.append("assumed = [" + ", ".join(_text(a) for a in insert.assumed) + "]")
+        if insert.source:
+            out.append(f"source = {_text(insert.source)}")
     for module, count in zip(kit.modules, kit.counts.tolist(), strict=True):
         out += ["", f"[modules.{_text(module.name)}]"]
         out += _module_lines(module, prices.get(module.name))

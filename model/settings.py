@@ -13,9 +13,12 @@ from dataclasses import dataclass, field
 from .errors import InputError
 from .utility import DEFAULT_WEIGHTS, Weights
 
-__all__ = ["Settings", "UNITS_TO_MM", "DESIGN_TIME_LIMIT"]
+__all__ = ["Settings", "UNITS_TO_MM", "INSERT_MODES", "DESIGN_TIME_LIMIT"]
 
 UNITS_TO_MM = {"mm": 1.0, "cm": 10.0, "m": 1000.0, "in": 25.4}
+
+INSERT_MODES = ("never", "where-needed", "always")
+"""When a plan gets fingertip inserts shaped to its parts (``Settings.inserts``)."""
 
 DESIGN_TIME_LIMIT = 300.0
 """Seconds for a whole kit design (``fingerplan kit-design``), unless given."""
@@ -46,6 +49,16 @@ class Settings:
     contact_tolerance : float
         Depth by which the pads may touch the part's surface without counting as a
         collision (tessellation noise), mm.
+    part_clearance : float
+        Gap every finger face other than the pads keeps to the part, at the grasp and
+        through the descent and the closing, mm: no grasp may rest on a fingertip's end
+        face or side.
+    soft_contact_radius : float
+        Radius of the patch an elastic pad flattens onto a line or point contact, mm; it
+        sets those contacts' torsional friction ``(3 pi / 16) mu a`` (a Hertzian disc).
+    torsional_mu : float or None
+        Torsional friction of line and point contacts, mm (largest moment about the
+        normal per newton of normal force); ``None``: from ``soft_contact_radius``.
     weights : Weights
         Utility weights.
     max_configs : int or None
@@ -61,6 +74,13 @@ class Settings:
         (the measured error is reported with the part's repairs).
     max_load_faces : int
         A part mesh with more faces is refused before it is parsed (memory cap).
+    inserts : {"never", "where-needed", "always"}
+        Fingertip inserts shaped to the parts: never (the pads alone, as in the paper),
+        where the pads hold a part weakly (see ``insert_margin``), or for every
+        configuration's parts.
+    insert_margin : float
+        With ``where-needed``, a part gets an insert when its pad grasp needs more than this
+        share of the gripper's largest force.
     """
 
     units: str = "mm"
@@ -72,6 +92,9 @@ class Settings:
     table_clearance: float = 1.0
     housing_clearance: float = 1.0
     contact_tolerance: float = 0.1
+    part_clearance: float = 0.5
+    soft_contact_radius: float = 1.0
+    torsional_mu: float | None = None
     weights: Weights = field(default_factory=lambda: Weights(dict(DEFAULT_WEIGHTS)))
     max_configs: int | None = None
     time_limit: float = 60.0
@@ -79,6 +102,8 @@ class Settings:
     seed: int = 0
     max_faces: int = 200_000
     max_load_faces: int = 5_000_000
+    inserts: str = "never"
+    insert_margin: float = 0.5
 
     def __post_init__(self):
         if self.units not in UNITS_TO_MM:
@@ -92,6 +117,8 @@ class Settings:
             "pre_grasp_margin",
             "table_clearance",
             "housing_clearance",
+            "part_clearance",
+            "soft_contact_radius",
             "time_limit",
         ):
             value = getattr(self, name)
@@ -105,6 +132,17 @@ class Settings:
                 raise InputError(f"{name} must be a finite positive number, got {value!r}", name)
         if self.contact_tolerance < 0 or not math.isfinite(self.contact_tolerance):
             raise InputError("contact_tolerance must be >= 0", "contact_tolerance")
+        if self.torsional_mu is not None and (
+            isinstance(self.torsional_mu, bool)
+            or not isinstance(self.torsional_mu, (int, float))
+            or not math.isfinite(self.torsional_mu)
+            or self.torsional_mu < 0
+        ):
+            raise InputError(
+                "torsional_mu must be a finite number >= 0 (mm), or None to derive it from "
+                f"soft_contact_radius, got {self.torsional_mu!r}",
+                "torsional_mu",
+            )
         for name, low in (
             ("top_grasps", 1),
             ("workers", 1),
@@ -121,6 +159,20 @@ class Settings:
             raise InputError(
                 f"max_configs must be an integer >= 1, got {self.max_configs!r}", "max_configs"
             )
+        if self.inserts not in INSERT_MODES:
+            raise InputError(
+                f"inserts must be one of {', '.join(INSERT_MODES)}, got {self.inserts!r}",
+                "inserts",
+            )
+        margin = self.insert_margin
+        if (
+            isinstance(margin, bool)
+            or not isinstance(margin, (int, float))
+            or not (0 < margin <= 1)
+        ):
+            raise InputError(
+                f"insert_margin must be a number in (0, 1], got {margin!r}", "insert_margin"
+            )
         if not isinstance(self.weights, Weights):
             object.__setattr__(self, "weights", Weights(self.weights))
 
@@ -134,7 +186,13 @@ class Settings:
         return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict:
-        """Return the settings as a JSON-ready dict."""
+        """Return the settings as a JSON-ready dict.
+
+        Without inserts (``inserts="never"``) the insert settings are left out, so that
+        such a plan's settings read as they did before inserts existed.
+        """
         out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
         out["weights"] = dict(self.weights.values)
+        if self.inserts == "never":
+            del out["inserts"], out["insert_margin"]
         return out

@@ -15,6 +15,13 @@ def _same_kit(a, b):
         assert np.array_equal(x.output_rotation, y.output_rotation)
     for key in ("box", "pad_center", "pad_normal", "pad_size"):
         assert np.array_equal(getattr(a.tip, key), getattr(b.tip, key))
+    if a.tip.insert is None:
+        assert b.tip.insert is None
+    else:
+        for key in ("size", "keepouts"):
+            assert np.array_equal(getattr(a.tip.insert, key), getattr(b.tip.insert, key))
+        for key in ("min_wall", "clearance", "density", "assumed", "source"):
+            assert getattr(a.tip.insert, key) == getattr(b.tip.insert, key)
 
 
 @pytest.mark.parametrize("name", ["wbk-paper", "wbk-table2", "wbk-large", "wbk-double-angles"])
