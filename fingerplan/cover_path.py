@@ -7,6 +7,9 @@ CP-SAT cover asks the :class:`~fingerplan.verify.VerifierChain` about what it pr
 
 from __future__ import annotations
 
+import time
+from dataclasses import replace
+
 import numpy as np
 
 from fingerplan.geometry.kinematics import Chains, finger_boxes, mirror_x
@@ -27,6 +30,7 @@ from fingerplan.results import (
     StageReport,
     UtilityScores,
 )
+from fingerplan.setup_times import changeover_cost, setup_front_of, setup_times, with_setup
 from fingerplan.solvers.cover import UTILITY_SCALE, CoverData, module_changes, solve_cover
 from fingerplan.solvers.settings import cover_settings
 from fingerplan.stop import StopRequest
@@ -87,6 +91,7 @@ def solve(
     settings: Settings,
     *,
     pareto: bool = True,
+    setup_front: bool = False,
     stop: StopRequest | None = None,
     solver_progress=None,
     verifiers=VERIFIERS,
@@ -103,6 +108,9 @@ def solve(
     settings : Settings
     pareto : bool
         Also solve the Pareto front (best utility with 1, 2, ... configurations).
+    setup_front : bool
+        Also solve the front of utility against setup time (where the kit has a setup
+        table).
     stop : StopRequest, optional
     solver_progress : callable, optional
         ``solver_progress(stage, objective, bound)``.
@@ -114,6 +122,9 @@ def solve(
         Its timings hold the cover and each verifier; ``interrupted`` when stopped.
     """
     data, index = cover_data(stages, candidates, chains, settings)
+    times = setup_times(kit)
+    if times is not None:
+        data = replace(data, changeover=changeover_cost(kit, times))
     chain = VerifierChain(CandidatePool(stages, candidates, chains, gripper, settings), verifiers)
 
     def ask(idx):
@@ -137,10 +148,16 @@ def solve(
         stop=stop,
     )
     plan = assemble(kit, gripper, settings, chains, stages, candidates, data, index, cover, chain)
-    timings = {"cover": cover.solve_seconds, **chain.seconds}
+    timings = {"cover": cover.solve_seconds}
+    if times is not None:
+        plan = with_setup(plan, times)
+        if setup_front and not cover.stopped and cover.gripped:
+            t = time.perf_counter()
+            front = setup_front_of(plan, data, ask, times, cover.assignment, stop)
+            plan = replace(plan, setup_front=front)
+            timings["setup_front"] = time.perf_counter() - t
+    timings.update(chain.seconds)
     stopped = bool(cover.stopped or (stop is not None and stop.requested))
-    from dataclasses import replace
-
     return replace(plan, timings=timings, interrupted=stopped)
 
 

@@ -23,7 +23,7 @@ costs no more than the budget.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -455,14 +455,35 @@ class DesignSpace:
             if self.modules[0].mirror != self.modules[0].name:
                 keep.append(self.names.index(self.modules[0].mirror))
         start = self.start
+        modules = tuple(self.modules[i] for i in keep)
+        names = {m.name for m in modules}
+        prices = {}
+        if self.priced:
+            prices = {self.names[i]: float(self.prices[i]) for i in keep}
+            own = dict(start.prices)
+            for piece in (start.base.name, start.tip.name):
+                if piece in own:
+                    prices[piece] = float(own[piece])
+        setup = start.setup
+        if setup is not None:
+            # Turnable groups name only the modules this kit holds (two or more of them).
+            groups = tuple(
+                kept
+                for kept in (tuple(m for m in g if m in names) for g in setup.turnable)
+                if len(kept) >= 2
+            )
+            setup = replace(setup, turnable=groups)
         return Kit(
             name=name or f"{start.name}-designed",
             base=start.base,
             tip=start.tip,
-            modules=tuple(self.modules[i] for i in keep),
+            modules=modules,
             counts=per_module[keep],
             description=description or start.description,
             source=start.source,
+            setup=setup,
+            prices=prices,
+            currency=self.currency if prices else "",
         )
 
     def envelope(self) -> Kit:

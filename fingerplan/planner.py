@@ -122,13 +122,17 @@ class Problem:
         settings: Settings | None = None,
         model: str = "auto",
         verifiers: Sequence[VerifierFactory] = VERIFIERS,
+        setup=None,
     ) -> Problem:
         """Load the gripper and kit (names, TOML paths or records) and decide the path.
 
         On the enumeration path every sequence is enumerated and checked here (cached per
-        kit and gripper within a process).
+        kit and gripper within a process). ``setup`` (a TOML path with a ``[setup]`` table,
+        or a :class:`~fingerplan.model.setup.SetupTable`) replaces the kit's setup times.
         """
-        gripper, kit = load_gripper(gripper), load_kit(kit)
+        from fingerplan.setup_times import with_table
+
+        gripper, kit = load_gripper(gripper), with_table(load_kit(kit), setup)
         path = choose_model(kit, model)
         config_set = configurations(kit, gripper) if path == "enumerate" else None
         return cls(gripper, kit, settings or Settings(), path, config_set, tuple(verifiers))
@@ -299,9 +303,12 @@ class Cover:
     ----------
     pareto : bool
         Also solve the Pareto front (best utility with 1, 2, ... configurations).
+    setup_front : bool
+        Also solve the front of utility against setup time (kits with a setup table).
     """
 
     pareto: bool = True
+    setup_front: bool = False
 
     def run(self, problem: Problem, prepared: Prepared, stop, solver_progress) -> Plan:
         """Solve the verified cover on the problem's path; see :func:`plan`."""
@@ -309,6 +316,7 @@ class Cover:
 
         common: dict[str, Any] = dict(
             pareto=self.pareto,
+            setup_front=self.setup_front,
             stop=stop,
             solver_progress=solver_progress,
             verifiers=problem.verifiers,
@@ -406,6 +414,8 @@ def plan(
     """
     result = goal.run(problem, prepared, stop, solver_progress)
     if isinstance(result, Plan):
+        from fingerplan.stock import with_stock
+
         planned: Plan = result
         if problem.settings.inserts != "never":
             from fingerplan.inserts import plan_inserts
@@ -415,4 +425,5 @@ def plan(
         timings["total"] = time.perf_counter() - prepared.started
         interrupted = planned.interrupted or (stop is not None and stop.requested)
         result = replace(planned, timings=timings, interrupted=interrupted)  # type: ignore[assignment]
+        result = with_stock(result)  # type: ignore[assignment]
     return result

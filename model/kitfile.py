@@ -5,9 +5,8 @@ float's shortest repr reads back to the same float), so ``load_kit`` of the text
 same kit. The format is small and fixed (tables of numbers and strings), so it is written
 here directly rather than through a TOML-writing library.
 
-:func:`kit_prices` reads the optional ``price`` of each module (and of the base and the
-tip) and the kit's ``currency``: from the kit record where it carries them, otherwise from
-its file.
+:func:`kit_prices` returns a kit's optional prices (of its modules, base and tip) and
+currency.
 """
 
 from __future__ import annotations
@@ -15,7 +14,6 @@ from __future__ import annotations
 import itertools
 import json
 import math
-from pathlib import Path
 
 import numpy as np
 
@@ -88,8 +86,9 @@ def kit_toml(kit: Kit, prices: dict | None = None, currency: str = "", header: s
     kit : Kit
     prices : dict, optional
         ``{module name: price}`` (base and tip included where known), written as each
-        module's ``price``; ``currency`` is then written too.
+        module's ``price``; ``currency`` is then written too. Default the kit's own.
     currency : str
+        Default the kit's own.
     header : str
         Comment lines at the top (without ``#``).
 
@@ -98,7 +97,9 @@ def kit_toml(kit: Kit, prices: dict | None = None, currency: str = "", header: s
     str
         TOML text that :func:`~fingerplan.model.load_kit` reads back to the same kit.
     """
-    prices = dict(prices or {})
+    if prices is None:
+        prices, currency = kit_prices(kit)
+    prices = dict(prices)
     out = [f"# {line}".rstrip() for line in header.splitlines()]
     if out:
         out.append("")
@@ -141,51 +142,36 @@ def kit_toml(kit: Kit, prices: dict | None = None, currency: str = "", header: s
         if module.mirror != module.name:
             out.append(f"mirror = {_text(module.mirror)}")
         out.append(f"count = {int(count)}")
+    setup = getattr(kit, "setup", None)
+    if setup is not None:
+        out += _setup_lines(setup)
     return "\n".join(out) + "\n"
 
 
 def kit_prices(kit: Kit) -> tuple[dict, str]:
-    """Return a kit's prices ``{name: price}`` and currency (``({}, "")`` without prices).
+    """Return a kit's prices ``{name: price}`` and currency (``({}, "")`` without prices)."""
+    prices = dict(getattr(kit, "prices", None) or {})
+    return prices, str(getattr(kit, "currency", "")) if prices else ""
 
-    Reads the record's own ``prices`` and ``currency`` where it has them, otherwise the
-    optional ``price`` keys of its file's ``[base]``, ``[tip]`` and ``[modules.*]`` tables
-    and the top-level ``currency``.
 
-    Raises
-    ------
-    CatalogError
-        For a price that is not a number >= 0, or prices without a currency.
-    """
-    own = getattr(kit, "prices", None)
-    if own:
-        return dict(own), str(getattr(kit, "currency", ""))
-    if not kit.path or not Path(kit.path).is_file():
-        return {}, ""
-    import tomllib
-
-    try:
-        with open(kit.path, "rb") as handle:
-            data = tomllib.load(handle)
-    except (OSError, tomllib.TOMLDecodeError):
-        return {}, ""
-    prices = {}
-    tables = [(data.get("base", {}), data.get("base", {}).get("name", kit.base.name))]
-    tables.append((data.get("tip", {}), data.get("tip", {}).get("name", kit.tip.name)))
-    tables += [(t, name) for name, t in data.get("modules", {}).items()]
-    for table, name in tables:
-        if not isinstance(table, dict) or "price" not in table:
-            continue
-        value = table["price"]
-        ok = isinstance(value, (int, float)) and not isinstance(value, bool)
-        if not ok or not math.isfinite(value) or value < 0:
-            raise CatalogError(
-                f"key 'price' of {name}: expected a number >= 0, got {value!r}", kit.path
-            )
-        prices[str(name)] = float(value)
-    currency = data.get("currency", "")
-    if prices and not (isinstance(currency, str) and currency):
-        raise CatalogError(
-            "key 'currency': the currency of the prices (e.g. \"EUR\"), but it is missing",
-            kit.path,
-        )
-    return prices, str(currency) if prices else ""
+def _setup_lines(setup) -> list:
+    out = ["", "[setup]"]
+    if setup.source:
+        out.append(f"source = {_text(setup.source)}")
+    if setup.assumed:
+        out.append("assumed = [" + ", ".join(_text(a) for a in setup.assumed) + "]")
+    if setup.turnable:
+        groups = ", ".join("[" + ", ".join(_text(m) for m in g) + "]" for g in setup.turnable)
+        out.append(f"turnable = [{groups}]")
+    out.append(f"bolt_side = {_text(setup.bolt_side)}")
+    out += ["", "[setup.blocks]"]
+    for code, tmu in setup.blocks.items():
+        motion = setup.motions.get(code, "")
+        if motion:
+            out.append(f"{_text(code)} = {{ tmu = {_number(tmu)}, motion = {_text(motion)} }}")
+        else:
+            out.append(f"{_text(code)} = {_number(tmu)}")
+    out += ["", "[setup.operations]"]
+    for name, codes in setup.operations.items():
+        out.append(f"{_text(name)} = [" + ", ".join(_text(c) for c in codes) + "]")
+    return out

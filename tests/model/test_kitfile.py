@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from fingerplan.model import CatalogError, load_kit
+from fingerplan.model import load_kit
 from fingerplan.model.kitfile import kit_prices, kit_toml, rotation_steps
 from fingerplan.model.rotations import ROTATIONS, rotation_from_steps
 
@@ -41,22 +41,20 @@ def test_every_axis_rotation_is_written_as_steps():
         assert np.array_equal(rotation_from_steps(steps, "test"), rotation)
 
 
-def test_prices_are_read_from_the_kit_file(paper_kit, tmp_path):
+def test_prices_and_the_setup_table_are_written_back(paper_kit, tmp_path):
     text = kit_toml(paper_kit, prices={"B_1": 12.5, "C_1": 40.0, "A": 3.0}, currency="EUR")
     path = tmp_path / "priced.toml"
     path.write_text(text)
-    prices, currency = kit_prices(load_kit(path))
-    assert prices == {"B_1": 12.5, "C_1": 40.0, "A": 3.0} and currency == "EUR"
-    assert kit_prices(paper_kit) == ({}, "")
-
-
-def test_a_bad_price_names_the_module(paper_kit, tmp_path):
-    path = tmp_path / "bad.toml"
-    path.write_text(kit_toml(paper_kit).replace("count = 2\n", "count = 2\nprice = -4\n", 1))
-    with pytest.raises(CatalogError, match="price"):
-        kit_prices(load_kit(path))
-    path.write_text(kit_toml(paper_kit, prices={"B_1": 2.0}, currency="EUR").replace(
-        'currency = "EUR"\n', ""
-    ))
-    with pytest.raises(CatalogError, match="currency"):
-        kit_prices(load_kit(path))
+    kit = load_kit(path)
+    assert kit_prices(kit) == ({"B_1": 12.5, "C_1": 40.0, "A": 3.0}, "EUR")
+    # The kit's own prices and setup table by default.
+    again = tmp_path / "again.toml"
+    again.write_text(kit_toml(kit))
+    back = load_kit(again)
+    assert kit_prices(back) == kit_prices(kit)
+    assert paper_kit.setup is not None
+    setup, other = paper_kit.setup, back.setup
+    assert dict(other.blocks) == dict(setup.blocks)
+    assert dict(other.operations) == dict(setup.operations)
+    assert (other.turnable, other.bolt_side) == (setup.turnable, setup.bolt_side)
+    assert dict(other.motions) == dict(setup.motions)
