@@ -4,7 +4,9 @@ The per-part stage (load, pose, grasps, quality, cheap configuration checks) of 
 spectrum and of a 200-part family (the spectrum plus seeded random variants) runs on local
 worker processes and on a 2-worker Dask LocalCluster; a what-if sweep of 8 kit variants of
 wbk-paper on the spectrum runs with 1 and 2 worker processes (each variant's whole plan one
-task) and once in this process. Prints JSON with wall times, speed-ups and the time per
+task) and once in this process, as does the same sweep with the one variant beyond
+enumeration (a time-limited sequence-model plan, which bounds any sweep's wall time) made
+enumerable. Prints JSON with wall times, speed-ups and the time per
 part as the family grows, and the load average before and after each section (the machine
 is shared). Targets on a 2-core machine: the 200-part stage and the sweep >= 1.7x faster
 with 2 worker processes than with 1. Each is timed three times, interleaved, and the best
@@ -58,6 +60,18 @@ VARIANTS = [
 ]
 
 
+ENUMERABLE_VARIANTS = [
+    *VARIANTS[:5],
+    ["add:B_4=B_3,length=100", "remove:B_1"],
+    *VARIANTS[6:],
+]
+"""The same sweep with every variant within enumeration, so every plan is proven optimal.
+
+``add:B_4=B_3,length=100`` makes a kit of 10 modules per finger, beyond enumeration: it is
+planned through the sequence model, which runs to its time limit, and a sweep can never be
+faster than its longest time-limited variant. Here B_1 goes out as B_4 comes in.
+"""
+
 REPEATS = 3
 
 
@@ -92,10 +106,23 @@ def stage_rows() -> list:
     return list(rows.values())
 
 
-def sweep_seconds(parts, executor) -> tuple:
-    start = time.perf_counter()
-    result = what_if(parts, GRIPPER, KIT, VARIANTS, SETTINGS, executor=executor)
-    took = time.perf_counter() - start
+def _warm(_):
+    """Import what a variant's plan needs and plan a tiny one (a worker's first task)."""
+    from fingerplan.planner import Problem
+
+    Problem.build(GRIPPER, "wbk-table2", SETTINGS)
+    return True
+
+
+def sweep_seconds(parts, executor, variants) -> tuple:
+    # Workers are started and warmed first, as for the per-part stage: the sweep is timed,
+    # not the start of the pool.
+    with make_executor(executor) as ex:
+        if not ex.backend.inline:
+            ex.map(_warm, range(4 * ex.workers))
+        start = time.perf_counter()
+        result = what_if(parts, GRIPPER, KIT, variants, SETTINGS, executor=ex)
+        took = time.perf_counter() - start
     data = result.to_dict()
     for entry in (data["base"], *data["variants"]):
         entry.pop("configurations_seconds", None)
@@ -103,21 +130,31 @@ def sweep_seconds(parts, executor) -> tuple:
     return took, data
 
 
-def sweep_rows() -> dict:
+def sweep_rows(variants) -> dict:
     parts = family_of(35)
     executors = ["processes:1", "processes:2"]
     runs = {ex: [] for ex in executors}
     answers = {}
     for _ in range(REPEATS):
         for ex in executors:
-            took, data = sweep_seconds(parts, ex)
+            took, data = sweep_seconds(parts, ex, variants)
             runs[ex].append(took)
-            answers.setdefault(ex, data)
-    local, local_data = sweep_seconds(parts, "local")
+            answers.setdefault(ex, []).append(data)
+    local, local_data = sweep_seconds(parts, "local", variants)
     best = {ex: min(times) for ex, times in runs.items()}
     one, two = best["processes:1"], best["processes:2"]
+    entries = [local_data["base"], *local_data["variants"]]
+    # Plans proven optimal do not depend on where or on how many threads they were solved.
+    proven = [e["kit"] for e in entries if e["status"] == "OPTIMAL"]
+    same = all(
+        {e["kit"]: e for e in (d["base"], *d["variants"])}[k]
+        == {e["kit"]: e for e in entries}[k]
+        for runs_of in answers.values()
+        for d in runs_of
+        for k in proven
+    )
     return {
-        "variants": len(VARIANTS),
+        "variants": len(variants),
         "parts": len(parts),
         "repeats": REPEATS,
         "processes_1_seconds": round(one, 2),
@@ -128,8 +165,8 @@ def sweep_rows() -> dict:
             statistics.median(runs["processes:1"]) / statistics.median(runs["processes:2"]), 2
         ),
         "all_runs_seconds": {ex: [round(t, 2) for t in times] for ex, times in runs.items()},
-        "same_results_as_local": all(d == local_data for d in answers.values()),
-        "statuses": [e["status"] for e in (local_data["base"], *local_data["variants"])],
+        "statuses": {e["kit"]: e["status"] for e in entries},
+        "proven_variants_identical_to_local": same,
         "ranking": local_data["ranking"],
     }
 
@@ -145,8 +182,11 @@ def main():
         out["per_part_stage_load_average_before"] = before
     if args.only in (None, "sweep"):
         before = [round(x, 2) for x in os.getloadavg()]
-        out["what_if_8_variants"] = sweep_rows()
+        out["what_if_8_variants"] = sweep_rows(VARIANTS)
         out["what_if_load_average_before"] = before
+        before = [round(x, 2) for x in os.getloadavg()]
+        out["what_if_8_enumerable_variants"] = sweep_rows(ENUMERABLE_VARIANTS)
+        out["what_if_enumerable_load_average_before"] = before
     out["load_average_after"] = [round(x, 2) for x in os.getloadavg()]
     print(json.dumps(out, indent=1))
 
