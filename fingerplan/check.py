@@ -449,8 +449,9 @@ def _check_design(data: dict, context: CheckContext) -> list:
     The counts lie within the space's bounds (a module and its mirror alike), the plan's kit
     holds exactly them, its modules are the space's, the cost is the prices times the
     counts, the parts gripped, configurations and utility claimed are the plan's, and a
-    design said to be optimal meets the conditions of its proof (gripped and configurations
-    at their relaxation bounds, its cost within the cost modelled exactly).
+    design said to be optimal meets the conditions of its proof (its cost within the cost
+    modelled exactly and, for the lexicographic objective, gripped and configurations at
+    their relaxation bounds).
     """
     problems = []
     entry = data["design"]
@@ -497,11 +498,13 @@ def _check_design(data: dict, context: CheckContext) -> list:
     if not known(PlanStatus, entry.get("status")):
         problems.append(f"design: unknown status {entry.get('status')!r}")
     bounds = entry.get("bounds", {})
-    if entry.get("status") == PlanStatus.OPTIMAL:
+    lexicographic = str(entry.get("objective", "")).startswith("lexicographic")
+    if entry.get("status") == PlanStatus.OPTIMAL and lexicographic:
         if design.get("gripped") != bounds.get("gripped_at_most"):
             problems.append("design: optimal, yet gripped is below its bound")
         if design.get("configurations") != bounds.get("configurations_at_least"):
             problems.append("design: optimal, yet configurations are above their bound")
+    if entry.get("status") == PlanStatus.OPTIMAL:
         if float(design.get("cost", math.inf)) > float(bounds.get("exact_up_to_cost", -1)) + 1e-9:
             problems.append("design: optimal, yet its cost is beyond the cost modelled exactly")
     return problems
