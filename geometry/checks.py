@@ -8,6 +8,13 @@ A rule is one function registered with :func:`rule` (its code, its meaning, and 
 of registration is the order of testing); the sequence model states the same rule as
 integer constraints, registered under the same code in
 :mod:`fingerplan.solvers.sequence_model`.
+
+**Inside grips** (paper 4.4.1, inner grasps): with ``grip="inside"`` the right pad must face
++x, away from the other finger, so the pads press outwards into a bore or between inner walls
+as the jaws open; the gripping space rule (no module between the pads) then does not apply
+to those configurations, since the part is not between the pads. ``grip="both"`` accepts
+either. The registered checks are the outside grips' (the paper's, and the sequence
+model's); :func:`check_chains` swaps in the two that depend on the grip.
 """
 
 from __future__ import annotations
@@ -22,7 +29,15 @@ from fingerplan.model.constants import TOLERANCES
 
 from .kinematics import Chains, boxes_overlap, finger_boxes, mirror_x
 
-__all__ = ["RULES", "RULE_TEXT", "CheckResult", "check_chains", "rule", "VALID"]
+__all__ = [
+    "RULES",
+    "RULE_TEXT",
+    "CheckResult",
+    "check_chains",
+    "facing_outwards",
+    "rule",
+    "VALID",
+]
 
 TOL = TOLERANCES.rule
 
@@ -83,9 +98,26 @@ class CheckResult:
         return [] if self.first[i] == VALID else [RULES[self.first[i] - 1]]
 
 
-@rule("pad_normal", "the right pad does not face -x (towards the other finger)")
+@rule(
+    "pad_normal",
+    "the right pad does not face -x (towards the other finger), or +x for an inside grip",
+)
 def _pad_normal(ch: Chains, g: Gripper) -> np.ndarray:
-    return ~np.all(ch.pad_normal == np.array([-1, 0, 0]), axis=1)
+    return _pad_facing(ch, "outside")
+
+
+def _pad_facing(ch: Chains, grip: str) -> np.ndarray:
+    """Whether each chain's right pad faces the wrong way for the grip, (N,) bool."""
+    inward = np.all(ch.pad_normal == np.array([-1, 0, 0]), axis=1)
+    if grip == "outside":
+        return ~inward
+    outward = facing_outwards(ch)
+    return ~outward if grip == "inside" else ~(inward | outward)
+
+
+def facing_outwards(chains: Chains) -> np.ndarray:
+    """Whether each chain's right pad faces +x: an inside-grip configuration, (N,) bool."""
+    return np.all(chains.pad_normal == np.array([1, 0, 0]), axis=1)
 
 
 @rule("tip_direction", "the fingertip is mounted pointing -z (back towards the gripper)")
@@ -155,11 +187,22 @@ def _fingers_touch(ch: Chains, g: Gripper) -> np.ndarray:
     return crossed
 
 
+def _gripping_space_inside(ch: Chains, g: Gripper) -> np.ndarray:
+    """Apply the gripping space rule where inside grips are allowed: outward pads are exempt."""
+    out = np.zeros(len(ch), bool)
+    inward = np.flatnonzero(~facing_outwards(ch))
+    if len(inward):
+        out[inward] = _gripping_space(ch.subset(inward), g)
+    return out
+
+
 RULES = tuple(_CHECKS)
 """Reason codes, in the order they are tested."""
 
 
-def check_chains(chains: Chains, gripper: Gripper, all_rules: bool = False) -> CheckResult:
+def check_chains(
+    chains: Chains, gripper: Gripper, all_rules: bool = False, grip: str = "outside"
+) -> CheckResult:
     """Apply the object-independent rules to N right-finger chains.
 
     Parameters
@@ -170,24 +213,32 @@ def check_chains(chains: Chains, gripper: Gripper, all_rules: bool = False) -> C
     all_rules : bool
         Test every rule on every chain and return the full bit mask (slower); by default a
         chain stops at its first broken rule.
+    grip : {"outside", "inside", "both"}
+        Which way the pads must face (see the module docstring).
 
     Returns
     -------
     CheckResult
     """
+    if grip not in ("outside", "inside", "both"):
+        raise ValueError(f"grip must be outside, inside or both, got {grip!r}")
+    checks = dict(_CHECKS)
+    if grip != "outside":
+        checks["pad_normal"] = lambda ch, g: _pad_facing(ch, grip)
+        checks["gripping_space"] = _gripping_space_inside
     n = len(chains)
     first = np.zeros(n, dtype=np.int8)
     broken = np.zeros(n, dtype=np.uint16) if all_rules else None
     alive = np.arange(n)
     for k, rule in enumerate(RULES):
         if all_rules:
-            fails = _CHECKS[rule](chains, gripper)
+            fails = checks[rule](chains, gripper)
             broken |= fails.astype(np.uint16) << np.uint16(k)
             first[(first == VALID) & fails] = k + 1
             continue
         if alive.size == 0:
             break
-        fails = _CHECKS[rule](chains.subset(alive) if alive.size < n else chains, gripper)
+        fails = checks[rule](chains.subset(alive) if alive.size < n else chains, gripper)
         first[alive[fails]] = k + 1
         alive = alive[~fails]
     return CheckResult(first, broken)

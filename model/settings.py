@@ -13,12 +13,15 @@ from dataclasses import dataclass, field
 from .errors import InputError
 from .utility import DEFAULT_WEIGHTS, Weights
 
-__all__ = ["Settings", "UNITS_TO_MM", "INSERT_MODES", "DESIGN_TIME_LIMIT"]
+__all__ = ["DESIGN_TIME_LIMIT", "GRIPS", "INSERT_MODES", "Settings", "UNITS_TO_MM"]
 
 UNITS_TO_MM = {"mm": 1.0, "cm": 10.0, "m": 1000.0, "in": 25.4}
 
 INSERT_MODES = ("never", "where-needed", "always")
 """When a plan gets fingertip inserts shaped to its parts (``Settings.inserts``)."""
+
+GRIPS = ("outside", "inside", "both")
+"""Grips a run may plan: outside (the paper's), inside (pads facing outwards), or both."""
 
 DESIGN_TIME_LIMIT = 300.0
 """Seconds for a whole kit design (``fingerplan kit-design``), unless given."""
@@ -48,6 +51,11 @@ class Settings:
         Gap between the part's top and the gripper housing, mm.
     contact_tolerance : float
         Depth by which the pads may touch the part's surface without counting as a
+        collision (tessellation noise), mm; a pad touches the part wherever the part's
+        surface comes within it of the pad's plane.
+    grip : str
+        ``"outside"`` (pads pressing inwards on the part, the paper's grasps), ``"inside"``
+        (pads pressing outwards between inner walls, jaws opening to grip) or ``"both"``.
         collision (tessellation noise), mm.
     part_clearance : float
         Gap every finger face other than the pads keeps to the part, at the grasp and
@@ -92,6 +100,7 @@ class Settings:
     table_clearance: float = 1.0
     housing_clearance: float = 1.0
     contact_tolerance: float = 0.1
+    grip: str = "outside"
     part_clearance: float = 0.5
     soft_contact_radius: float = 1.0
     torsional_mu: float | None = None
@@ -130,8 +139,15 @@ class Settings:
                 or (value == 0 and name in ("density", "time_limit"))
             ):
                 raise InputError(f"{name} must be a finite positive number, got {value!r}", name)
-        if self.contact_tolerance < 0 or not math.isfinite(self.contact_tolerance):
+        if (
+            isinstance(self.contact_tolerance, bool)
+            or not isinstance(self.contact_tolerance, (int, float))
+            or self.contact_tolerance < 0
+            or not math.isfinite(self.contact_tolerance)
+        ):
             raise InputError("contact_tolerance must be >= 0", "contact_tolerance")
+        if self.grip not in GRIPS:
+            raise InputError(f"grip must be one of {', '.join(GRIPS)}, got {self.grip!r}", "grip")
         if self.torsional_mu is not None and (
             isinstance(self.torsional_mu, bool)
             or not isinstance(self.torsional_mu, (int, float))
