@@ -274,7 +274,6 @@ class _Run:
             problem,
             self.tasks,
             executor=self.ex,
-            stop=self.stop,
             grasps_only=True,
             widths=(0.0, math.inf),
         )
@@ -291,7 +290,6 @@ class _Run:
                 problem,
                 self.tasks,
                 executor=self.ex,
-                stop=self.stop,
                 grasps_only=True,
                 widths=window,
             )
@@ -628,7 +626,9 @@ def design_kit(
         say("planning the starting kit")
         t = time.perf_counter()
         start_problem = Problem.build(gripper, start_kit, settings)
-        start_prepared = prepare(start_problem, run.tasks, executor=ex, stop=stop)
+        # A stop (Ctrl-C) ends the searches early (the starting kit's cover, the design's
+        # solves), never the parts' stages: every plan made has all its parts.
+        start_prepared = prepare(start_problem, run.tasks, executor=ex)
         start_plan = plan(start_problem, start_prepared, Cover(pareto=False), stop=stop)
         run.tick("starting_kit", t)
         say("finding every grasp that holds")
@@ -644,16 +644,29 @@ def design_kit(
         solution, data, solver, u, candidates, budget, proven, notes = result
         run.seconds["to_optimum"] = time.perf_counter() - run.start
         point_fronts: list = []
-        if fronts and solution is not None and not weights and not run.stop_requested():
+        if run.stop_requested():
+            notes.append("stopped early (Ctrl-C): the design is the best found so far")
+            proven = False
+        found = solution is not None and bool(solution.values)
+        if fronts and found and not weights and not run.stop_requested():
             say("fronts: cost against configurations and utility")
             point_fronts = _fronts(run, solution, data, solver, budget, step_cost, say)
         counts = solution.counts if solution is not None else space.low.copy()
         say("planning the designed kit")
         t = time.perf_counter()
-        designed = space.kit(counts, name=f"{start_kit.name}-designed")
+        per_module = space.module_counts(counts).tolist()
+        held = ", ".join(
+            f"{n} x{c}" for n, c in zip(space.names, per_module, strict=True) if c
+        )
+        designed = space.kit(
+            counts,
+            name=f"{start_kit.name}-designed",
+            description=f"designed by fingerplan kit-design from {start_kit.name}: "
+            + (held or "no modules between base and fingertip"),
+        )
         problem = Problem.build(gripper, designed, settings)
-        prepared = prepare(problem, run.tasks, executor=ex, stop=stop)
-        designed_plan = plan(problem, prepared, Cover(pareto=True), stop=stop)
+        prepared = prepare(problem, run.tasks, executor=ex)
+        designed_plan = plan(problem, prepared, Cover(pareto=not run.stop_requested()))
         run.tick("designed_kit", t)
     model_point = (
         _model_point(
