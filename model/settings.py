@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from .errors import InputError
 from .utility import DEFAULT_WEIGHTS, Weights
 
-__all__ = ["GRIPS", "INSERT_MODES", "Settings", "UNITS_TO_MM"]
+__all__ = ["DESIGN_TIME_LIMIT", "GRIPS", "INSERT_MODES", "Settings", "UNITS_TO_MM"]
 
 UNITS_TO_MM = {"mm": 1.0, "cm": 10.0, "m": 1000.0, "in": 25.4}
 
@@ -22,6 +22,9 @@ INSERT_MODES = ("never", "where-needed", "always")
 
 GRIPS = ("outside", "inside", "both")
 """Grips a run may plan: outside (the paper's), inside (pads facing outwards), or both."""
+
+DESIGN_TIME_LIMIT = 300.0
+"""Seconds for a whole kit design (``fingerplan kit-design``), unless given."""
 
 
 @dataclass(frozen=True, eq=False, slots=True)
