@@ -87,6 +87,58 @@ def _check_simulation(part: dict, context: CheckContext) -> list:
 PART_CHECKS["simulation"] = _check_simulation
 
 
+def _check_file_sha256(part: dict, context: CheckContext) -> list:
+    """Check a part's ``file_sha256``: a sha256 (or null), and its file's when it is there."""
+    import hashlib
+    import re
+
+    digest = part.get("file_sha256")
+    if digest is None:
+        return []
+    if not isinstance(digest, str) or not re.fullmatch(r"[0-9a-f]{64}", digest):
+        return [f"file_sha256 is not a sha256: {digest!r}"]
+    path = Path(part.get("file") or "")
+    if context.meshes is not None or not path.is_file():
+        return []
+    if hashlib.sha256(path.read_bytes()).hexdigest() != digest:
+        return [f"the part file {path} changed since planning (sha256 differs)"]
+    return []
+
+
+PART_CHECKS["file_sha256"] = _check_file_sha256
+
+
+def _check_simulated(plan: dict, context: CheckContext) -> list:
+    """Check what ``settings.simulate`` promises.
+
+    A simulation per gripped part, and with ``reject`` only grasps that held at the
+    gripper's force (a run stopped early may not have simulated).
+    """
+    from fingerplan.model.settings import SIMULATE
+
+    mode = plan.get("settings", {}).get("simulate", "off")
+    if mode not in SIMULATE:
+        return [f"settings: unknown simulate {mode!r}"]
+    if mode == "off" or plan.get("interrupted"):
+        return []
+    problems = []
+    for part in plan.get("parts", []):
+        if part.get("status") != PartStatus.GRIPPED:
+            continue
+        sim = part.get("simulation")
+        if not isinstance(sim, dict):
+            problems.append(f"part {part.get('name')}: simulate is {mode}, yet not simulated")
+        elif mode == "reject" and sim.get("verdict") != "holds":
+            problems.append(
+                f"part {part.get('name')}: simulate is reject, yet its grasp {sim.get('verdict')} "
+                "in simulation"
+            )
+    return problems
+
+
+PLAN_CHECKS["settings"] = _check_simulated
+
+
 def _registered(registry: dict, entry: dict, context: CheckContext, where: str) -> list:
     problems = []
     for key, check in registry.items():

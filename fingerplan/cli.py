@@ -13,7 +13,7 @@ import logging
 import sys
 
 from fingerplan.model import DEFAULT_GRIPPER, DEFAULT_KIT, FingerplanError, Settings
-from fingerplan.model.settings import UNITS_TO_MM
+from fingerplan.model.settings import SIMULATE, UNITS_TO_MM
 
 EXIT_OK, EXIT_PARTIAL, EXIT_USAGE = 0, 1, 2
 
@@ -165,6 +165,9 @@ def _settings(args):
     weights = getattr(args, "weights", None)
     if weights is not None:
         given["weights"] = Weights.parse(weights)
+    simulate = getattr(args, "simulate", None)
+    if simulate is not None:
+        given["simulate"] = simulate
     return DEFAULTS.replace(**given)
 
 
@@ -232,6 +235,11 @@ class _Progress:
     def solver(self, stage, objective, bound):
         if self.bar:
             self.bar.update(self.task, description=f"optimising: {stage} {objective:g}")
+
+    def simulated(self, *_):
+        if self.bar:
+            self.simulations = getattr(self, "simulations", 0) + 1
+            self.bar.update(self.task, description=f"simulated {self.simulations} grasp(s)")
 
 
 # -- grasps ---------------------------------------------------------------------------------
@@ -338,6 +346,7 @@ def cmd_plan(args) -> int:
             solver_progress=bar.solver,
             model=args.model,
             stop=stop,
+            simulation_progress=bar.simulated,
         )
     if args.json:
         from fingerplan.outputs import atomic_write
@@ -361,7 +370,32 @@ def cmd_plan(args) -> int:
         )
     missed = [p for p in plan.parts if p.status != "gripped"]
     unfinished = plan.interrupted or plan.status not in ("OPTIMAL", "EMPTY")
-    return EXIT_PARTIAL if missed or unfinished else EXIT_OK
+    return EXIT_PARTIAL if missed or unfinished or _simulation_failed(plan) else EXIT_OK
+
+
+def _simulation_failed(plan) -> bool:
+    """Whether a gripped part's simulation could not run or went unstable."""
+    from fingerplan.simulate import failed_parts
+
+    records = {p.name: p.simulation for p in plan.parts if p.simulation is not None}
+    return bool(failed_parts(records))
+
+
+def _print_simulation_summary(console, plan) -> None:
+    """One line of verdicts per plan, and a line per part that does not hold."""
+    records = [p for p in plan.parts if p.simulation is not None]
+    if not records:
+        return
+    counts: dict = {}
+    for p in records:
+        counts[p.simulation.verdict] = counts.get(p.simulation.verdict, 0) + 1
+    text = ", ".join(f"{n} {v}" for v, n in sorted(counts.items()))
+    console.print(f"  simulated at the gripper's force ({plan.gripper.force_max:g} N): {text}")
+    for p in records:
+        sim = p.simulation
+        if sim.verdict != "holds":
+            why = sim.reason or next((c.reason for c in sim.cases if c.name == "nominal"), "")
+            console.print(f"  [yellow]{p.name}[/]: {sim.verdict} in simulation: {why}")
 
 
 def _print_plan_summary(plans) -> None:
@@ -401,6 +435,7 @@ def _print_plan_summary(plans) -> None:
         for p in plan.parts:
             if p.status != "gripped":
                 console.print(f"  [yellow]{p.name}[/]: {p.status}: {p.reason}")
+        _print_simulation_summary(console, plan)
 
 
 def _plan_rank(args) -> int:
@@ -662,6 +697,13 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("plan", help="plan the fewest configurations that grip a part family")
     p.add_argument("parts", nargs="+", metavar="PART", help="part files")
     _add_plan_options(p)
+    p.add_argument(
+        "--simulate",
+        default=DEFAULTS.simulate,
+        choices=list(SIMULATE),
+        help="simulate the plan's grasps in MuJoCo (verify), and also cut the candidates "
+        "that slip or drop at the gripper's force (reject)",
+    )
     p.add_argument("--rank", action="store_true", help="rank every configuration for each part")
     p.add_argument("--pose", help="with --rank: the parts' resting pose, a 4 x 4 matrix")
     p.add_argument("--json", metavar="FILE", help="write plan.json there ('-': stdout)")

@@ -13,7 +13,7 @@ from fingerplan.geometry.checks import RULES
 from fingerplan.geometry.grasps import DROP_REASONS
 from fingerplan.geometry.placement import PLACEMENT_RULES
 from fingerplan.model.status import GraspStatus, PartStatus, PlanStatus, known
-from fingerplan.verify import VERIFIERS
+from fingerplan.verify import OPTIONAL_VERIFIERS, VERIFIERS
 
 __all__ = [
     "PartStatus",
@@ -31,7 +31,7 @@ INDEPENDENT_RULES = RULES
 
 def _reason_codes() -> dict:
     table = {"grasps": tuple(DROP_REASONS), "configurations": tuple(PLACEMENT_RULES)}
-    for verifier in VERIFIERS:
+    for verifier in (*VERIFIERS, *OPTIONAL_VERIFIERS):
         table[verifier.step] = tuple(dict.fromkeys(table.get(verifier.step, ()) + verifier.codes))
     return table
 

@@ -32,7 +32,7 @@ from fingerplan.solvers.settings import cover_settings
 from fingerplan.stop import StopRequest
 from fingerplan.verify import VERIFIERS, CandidatePool, VerifierChain
 
-__all__ = ["cover_data", "solve", "assemble"]
+__all__ = ["cover_data", "solve", "assemble", "candidate_grip"]
 
 _FLEX = CRITERIA.index("flexibility")
 
@@ -90,6 +90,7 @@ def solve(
     stop: StopRequest | None = None,
     solver_progress=None,
     verifiers=VERIFIERS,
+    executor: str = "local",
 ) -> Plan:
     """Solve the verified cover of prepared parts and assemble the plan.
 
@@ -107,6 +108,8 @@ def solve(
     solver_progress : callable, optional
         ``solver_progress(stage, objective, bound)``.
     verifiers : sequence of VerifierFactory
+    executor : str
+        Where a verifier may spread a batch of candidates.
 
     Returns
     -------
@@ -114,7 +117,8 @@ def solve(
         Its timings hold the cover and each verifier; ``interrupted`` when stopped.
     """
     data, index = cover_data(stages, candidates, chains, settings)
-    chain = VerifierChain(CandidatePool(stages, candidates, chains, gripper, settings), verifiers)
+    pool = CandidatePool(stages, candidates, chains, gripper, settings, executor)
+    chain = VerifierChain(pool, verifiers)
 
     def ask(idx):
         """Answer the cover: whether each candidate (by index) passes every verifier."""
@@ -123,8 +127,10 @@ def solve(
         for k, c in enumerate(np.asarray(idx).tolist()):
             p, v, config = (int(x) for x in data.candidates[c])
             groups.setdefault((p, v), []).append((k, config))
-        for (p, v), items in groups.items():
-            ok = chain.check(p, v, [config for _, config in items])
+        answers = chain.check_many(
+            [(p, v, [config for _, config in items]) for (p, v), items in groups.items()]
+        )
+        for items, ok in zip(groups.values(), answers, strict=True):
             for (k, _), good in zip(items, ok, strict=True):
                 verdict[k] = good
         return verdict
@@ -234,6 +240,21 @@ def _grip(stage: PartGrasps, cand: Candidates, row: int, chains: Chains, frame, 
         "table_z": float(cand.table_z[row]),
     }
     return grip, scene
+
+
+def candidate_grip(pool: CandidatePool, part: int, variant: int, config: int):
+    """Return the grip (and scene) a candidate of a verifier's pool would give the plan.
+
+    The same records :func:`assemble` makes for a chosen candidate (flexibility scored
+    as for a one-part configuration), so that what a verifier checks is what the plan
+    holds.
+    """
+    stage, cand = pool.parts[part], pool.candidates[part]
+    assert cand is not None, f"part {part} has no candidates"
+    row = pool.row(part, variant, config)
+    flex = flexibility_levels(1)[1]
+    frame = pool.frame(part, variant)
+    return _grip(stage, cand, row, pool.chains, frame, flex, pool.settings.weights)
 
 
 def assemble(kit, gripper, settings, chains, stages, candidates, data, index, cover, chain):

@@ -27,6 +27,7 @@ def plan_family(
     solver_progress=None,
     model: str = "auto",
     stop: StopRequest | None = None,
+    simulation_progress=None,
 ) -> Plan:
     """Plan the fewest finger configurations that grip a part family with the best utility.
 
@@ -53,6 +54,9 @@ def plan_family(
     stop : StopRequest, optional
         Once requested (the command line's Ctrl-C), the run finishes with what it has: the
         best plan found so far, marked ``interrupted``.
+    simulation_progress : callable, optional
+        ``simulation_progress(outcome)`` as each gripped part's simulation finishes
+        (``settings.simulate`` other than ``"off"``).
 
     Returns
     -------
@@ -63,4 +67,11 @@ def plan_family(
     prepared = prepare(
         problem, parts, executor=executor, poses=poses, stop=stop, progress=progress
     )
-    return plan(problem, prepared, Cover(), stop=stop, solver_progress=solver_progress)
+    return plan(
+        problem,
+        prepared,
+        Cover(),
+        stop=stop,
+        solver_progress=solver_progress,
+        simulation_progress=simulation_progress,
+    )

@@ -9,11 +9,12 @@ from __future__ import annotations
 import logging
 import os
 import tempfile
+from dataclasses import replace
 from pathlib import Path
 
 from fingerplan.model import InputError
 
-__all__ = ["atomic_write", "render_configuration", "write_outputs"]
+__all__ = ["atomic_write", "render_configuration", "simulation_figures", "write_outputs"]
 
 log = logging.getLogger(__name__)
 
@@ -72,6 +73,83 @@ def render_configuration(plan, config_id: str, views=("front", "iso")) -> tuple[
     return renders, scene.export(file_type="glb")
 
 
+PLOTTED = ("nominal", "required", "friction")
+"""The cases drawn in a slip plot."""
+
+
+def simulation_figures(plan, frames: bool = True) -> dict:
+    """Pictures of a plan's simulated grasps (``Settings.simulate``).
+
+    Per configuration, its worst part's slip over time (the cases of :data:`PLOTTED`);
+    and, with ``frames``, a strip
+    of frames of the plan's worst grasp rendered offscreen (EGL or OSMesa), or the reason
+    it could not be.
+
+    Parameters
+    ----------
+    plan : Plan
+    frames : bool
+
+    Returns
+    -------
+    dict
+        ``{"slip": {configuration id: {"part": name, "png": bytes}}, "frames": {"part":
+        name, "png": bytes, "backend": str, "verdict": str} or {"part": name, "error":
+        str}}``; empty when no part was simulated.
+    """
+    import tempfile
+
+    from fingerplan.simulate import worst_part, worst_parts
+
+    worst = worst_parts(plan)
+    if not worst:
+        return {}
+    records = {p.name: p.simulation for p in plan.parts if p.simulation is not None}
+    out: dict = {"slip": {}}
+    with tempfile.TemporaryDirectory() as tmp:
+        try:
+            from fingerplan.physics.render import slip_plot
+
+            for config, name in worst.items():
+                record = records[name]
+                if not any(c.trace is not None for c in record.cases):
+                    continue
+                png = Path(tmp) / f"slip-{config}.png"
+                # The force and friction cases; the placement errors' lie on the nominal's.
+                shown = replace(record, cases=tuple(c for c in record.cases if c.name in PLOTTED))
+                slip_plot(shown, png, title=f"{config}: {name}, slip over time")
+                out["slip"][config] = {"part": name, "png": png.read_bytes()}
+        except ImportError as error:
+            log.warning("slip plots skipped (%s); install fingerplan[viz]", error)
+        name = worst_part(plan)
+        if frames and name is not None and records[name].status == "simulated":
+            out["frames"] = _frame_strip(plan, name, Path(tmp) / "frames.png")
+    return out
+
+
+def _frame_strip(plan, name: str, path: Path) -> dict:
+    """Render a part's grasp as a frame strip; the PNG, or the reason there is none."""
+    from fingerplan.model import FingerplanError
+    from fingerplan.physics.render import frame_strip
+
+    part = next(p for p in plan.parts if p.name == name)
+    mesh = None
+    if not Path(part.source or "").is_file():
+        # A part given in memory: its mesh from the plan's scene, back in its file frame.
+        import numpy as np
+        import trimesh
+
+        scene, move = plan.scenes[name], np.asarray(part.grip.part_to_gripper)
+        vertices = (np.asarray(scene["vertices"]) - move[:3, 3]) @ move[:3, :3]
+        mesh = trimesh.Trimesh(vertices, scene["faces"], process=False)
+    try:
+        done = frame_strip(plan.to_dict(timings=False), name, path, mesh=mesh)
+    except FingerplanError as error:
+        return {"part": name, "error": error.message}
+    return {"part": name, "png": path.read_bytes(), "backend": done["backend"],
+            "verdict": done["verdict"]}  # fmt: skip
+
+
 def write_outputs(plans, out_dir, *, stem="plan", renders=True, report_title=None) -> dict:
     """Write plan JSON files, the report and, with ``renders``, GLB scenes and PNGs.
 
@@ -82,7 +160,9 @@ def write_outputs(plans, out_dir, *, stem="plan", renders=True, report_title=Non
     stem : str
         ``plan.json`` for one plan; ``plan-<gripper>.json`` for several.
     renders : bool
-        Draw the configurations (needs matplotlib, the ``viz`` extra).
+        Draw the configurations (needs matplotlib, the ``viz`` extra) and, for a plan
+        whose grasps were simulated, a frame strip of its worst grasp (needs offscreen
+        OpenGL); the slip plots of simulated plans are drawn either way.
     report_title : str, optional
 
     Returns
@@ -96,7 +176,7 @@ def write_outputs(plans, out_dir, *, stem="plan", renders=True, report_title=Non
     plans = plans if isinstance(plans, (list, tuple)) else [plans]
     out_dir = Path(out_dir)
     written: dict = {"plans": [], "scenes": [], "images": []}
-    all_renders, dicts = [], []
+    all_renders, dicts, all_figures = [], [], []
     for plan in plans:
         suffix = "" if len(plans) == 1 else f"-{plan.gripper.name}"
         data = plan.to_dict()
@@ -115,6 +195,14 @@ def write_outputs(plans, out_dir, *, stem="plan", renders=True, report_title=Non
                 written["images"].append(atomic_write(out_dir / f"{base}.png", views["iso"]))
         all_renders.append(pictures)
         dicts.append(data)
-    page = report_html(dicts, all_renders, title=report_title)
+        figures = simulation_figures(plan, frames=renders)
+        for config, figure in figures.get("slip", {}).items():
+            target = out_dir / f"slip-{config}{suffix}.png"
+            written["images"].append(atomic_write(target, figure["png"]))
+        if "png" in figures.get("frames", {}):
+            target = out_dir / f"frames{suffix}.png"
+            written["images"].append(atomic_write(target, figures["frames"]["png"]))
+        all_figures.append(figures)
+    page = report_html(dicts, all_renders, title=report_title, figures=all_figures)
     written["report"] = atomic_write(out_dir / "report.html", page)
     return written

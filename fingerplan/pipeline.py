@@ -110,6 +110,8 @@ class PartGrasps:
         ``found``, ``hold`` and the drop reasons of the grasp search.
     seconds : dict
         Per step.
+    file_sha256 : str
+        sha256 of the bytes the part was read from (set by the planner; ``""`` unknown).
     """
 
     name: str
@@ -128,6 +130,7 @@ class PartGrasps:
     grasps: tuple = ()
     counts: dict = field(default_factory=dict)
     seconds: dict = field(default_factory=dict)
+    file_sha256: str = ""
 
     @property
     def center_of_mass_rest(self) -> np.ndarray:

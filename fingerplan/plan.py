@@ -56,7 +56,10 @@ __all__ = [
     "part_json",
     "grip_json",
     "grasp_json",
+    "simulation_json",
     "configuration_json",
+    "gripper_json",
+    "kit_json",
     "utility_dict",
     "record_json",
 ]
@@ -150,12 +153,21 @@ def grip_json(grip: Grip) -> dict:
     }
 
 
-PART_RESULTS: dict[str, Callable[[Any], dict]] = {"grip": grip_json}
+def simulation_json(simulation) -> dict:
+    """Return a part's ``simulation`` entry from its :class:`~.physics.records.PartSimulation`."""
+    return simulation.to_dict()
+
+
+PART_RESULTS: dict[str, Callable[[Any], dict]] = {
+    "grip": grip_json,
+    # The hash of the bytes the part was read from ("" when unreadable: null).
+    "file_sha256": lambda digest: {"file_sha256": digest or None},
+    "simulation": lambda simulation: {"simulation": simulation_json(simulation)},
+}
 """Optional per-part results: :class:`PartOutcome` field -> the plan.json fields it adds.
 
 Called only when the field is not None. The grip of a gripped part is written at the top
-level of the part's entry (schema 1); a new result adds its own key, e.g.
-``"simulation": lambda verdict: {"simulation": simulation_json(verdict)}``.
+level of the part's entry (schema 1); the others add their own key.
 """
 
 
@@ -297,6 +309,31 @@ def record_json(record) -> dict:
 # -- the plan ---------------------------------------------------------------------------------
 
 
+def kit_json(kit) -> dict:
+    """Return plan.json's ``kit``: name, file, module counts and mirrors."""
+    return {
+        "name": kit.name,
+        "file": kit.path,
+        "counts": {n: int(c) for n, c in zip(kit.names, kit.counts, strict=True)},
+        "mirrors": {m.name: m.mirror for m in kit.modules},
+    }
+
+
+def gripper_json(g) -> dict:
+    """Return plan.json's ``gripper``: stroke, closed jaw, force, reach, housing."""
+    return {
+        "name": g.name,
+        "file": g.path,
+        "stroke": g.stroke,
+        "jaw_closed_x": g.jaw_closed_x,
+        "force_max": g.force_max,
+        "max_finger_length": g.max_finger_length,
+        "projection": {"a": g.projection_a, "b": g.projection_b},
+        "housing": rounded(g.housing),
+        "assumed": list(g.assumed),
+    }
+
+
 PLAN_RESULTS: dict[str, Callable[[Any], dict]] = {}
 """Optional per-plan results (stock, cost): :class:`Plan` field -> plan.json fields."""
 
@@ -310,29 +347,13 @@ def plan_dict(plan: Plan, timings: bool = True) -> dict:
     timings : bool
         Include wall times (leave out to compare plans byte for byte).
     """
-    kit, g = plan.kit, plan.gripper
     out: dict[str, Any] = {
         "fingerplan": __version__,
         "schema": SCHEMA,
         "units": {"length": "mm", "force": "N", "mass": "kg", "time": "s"},
         "frames": FRAMES,
-        "kit": {
-            "name": kit.name,
-            "file": kit.path,
-            "counts": {n: int(c) for n, c in zip(kit.names, kit.counts, strict=True)},
-            "mirrors": {m.name: m.mirror for m in kit.modules},
-        },
-        "gripper": {
-            "name": g.name,
-            "file": g.path,
-            "stroke": g.stroke,
-            "jaw_closed_x": g.jaw_closed_x,
-            "force_max": g.force_max,
-            "max_finger_length": g.max_finger_length,
-            "projection": {"a": g.projection_a, "b": g.projection_b},
-            "housing": rounded(g.housing),
-            "assumed": list(g.assumed),
-        },
+        "kit": kit_json(plan.kit),
+        "gripper": gripper_json(plan.gripper),
         "settings": plan.settings.to_dict(),
         "status": str(plan.status),
         "interrupted": plan.interrupted,

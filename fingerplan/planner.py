@@ -22,6 +22,7 @@ in as ``stop``.
 from __future__ import annotations
 
 import functools
+import hashlib
 import logging
 import math
 import time
@@ -56,7 +57,13 @@ from fingerplan.pipeline import (
 from fingerplan.ranking import PartPlan, rank_configurations
 from fingerplan.results import Plan
 from fingerplan.stop import StopRequest
-from fingerplan.verify import VERIFIERS, CandidatePool, VerifierChain, VerifierFactory
+from fingerplan.verify import (
+    VERIFIERS,
+    CandidatePool,
+    SimulationVerifier,
+    VerifierChain,
+    VerifierFactory,
+)
 
 __all__ = [
     "ENUMERATION_LIMIT",
@@ -131,7 +138,8 @@ class Problem:
         gripper, kit = load_gripper(gripper), load_kit(kit)
         path = choose_model(kit, model)
         config_set = configurations(kit, gripper) if path == "enumerate" else None
-        return cls(gripper, kit, settings or Settings(), path, config_set, tuple(verifiers))
+        settings = settings or Settings()
+        return cls(gripper, kit, settings, path, config_set, _verifiers(verifiers, settings))
 
     @property
     def chains(self) -> Chains | None:
@@ -142,6 +150,14 @@ class Problem:
         """Grasp widths worth finding: what the chains reach, or any on the sequence path."""
         chains = self.chains
         return (0.0, math.inf) if chains is None else width_range(chains, self.gripper)
+
+
+def _verifiers(verifiers, settings: Settings) -> tuple:
+    """Return the verifiers a run asks: with ``simulate="reject"`` the simulation's last."""
+    out = tuple(verifiers)
+    if settings.simulate == "reject" and SimulationVerifier not in out:
+        out += (SimulationVerifier,)
+    return out
 
 
 @dataclass(frozen=True, eq=False, slots=True)
@@ -159,12 +175,15 @@ class Prepared:
         Seconds per step so far.
     started : float
         ``time.perf_counter()`` when preparing began.
+    executor : str
+        Where the parts were prepared; later per-part work (simulations) runs there too.
     """
 
     stages: tuple
     candidates: tuple | None
     timings: dict = field(default_factory=dict)
     started: float = field(default_factory=time.perf_counter)
+    executor: str = "local"
 
 
 def failed_part(task: PartTask, outcome: Outcome) -> PartGrasps:
@@ -273,12 +292,22 @@ def prepare(
             candidates.append(outcome.value[1])
         else:
             stages.append(outcome.value)
+        stages[-1] = replace(stages[-1], file_sha256=_digest(task))
     timings["grasps"] = sum(s.seconds.get("total", 0.0) for s in stages)
     if with_candidates:
         timings["candidates"] = sum(c.seconds for c in candidates if c is not None)
     return Prepared(
-        tuple(stages), tuple(candidates) if with_candidates else None, timings, started
+        tuple(stages),
+        tuple(candidates) if with_candidates else None,
+        timings,
+        started,
+        executor,
     )
+
+
+def _digest(task: PartTask) -> str:
+    """sha256 of the bytes a part was read from (``""`` when they could not be read)."""
+    return "" if task.error else hashlib.sha256(task.data).hexdigest()
 
 
 R = TypeVar("R", covariant=True)
@@ -313,6 +342,7 @@ class Cover:
             stop=stop,
             solver_progress=solver_progress,
             verifiers=problem.verifiers,
+            executor=prepared.executor,
         )
         chains = problem.chains
         if problem.path == "sequence" or chains is None:
@@ -387,6 +417,7 @@ def plan(
     *,
     stop: StopRequest | None = None,
     solver_progress=None,
+    simulation_progress=None,
 ) -> R:
     """Reach a goal from prepared parts: the one planning function.
 
@@ -402,6 +433,10 @@ def plan(
         returned (a plan is then marked ``interrupted``).
     solver_progress : callable, optional
         ``solver_progress(stage, objective, bound)`` for each improving verified solution.
+    simulation_progress : callable, optional
+        ``simulation_progress(outcome)`` as each gripped part's simulation finishes (with
+        ``Settings.simulate`` other than ``"off"``: the final plan's grasps are simulated on
+        the executor the parts were prepared on, each part's cases one task).
 
     Returns
     -------
@@ -409,8 +444,46 @@ def plan(
     """
     result = goal.run(problem, prepared, stop, solver_progress)
     if isinstance(result, Plan):
-        timings = {**prepared.timings, **result.timings}
+        done = _with_file_hashes(result, prepared)
+        timings = {**prepared.timings, **done.timings}
+        if problem.settings.simulate != "off" and not (stop is not None and stop.requested):
+            from fingerplan.simulate import simulate_planned
+
+            t = time.perf_counter()
+            done = simulate_planned(
+                done,
+                executor=prepared.executor,
+                meshes=_meshes_in_memory(done, prepared),
+                stop=stop,
+                progress=simulation_progress,
+            )
+            timings["simulate_plan"] = time.perf_counter() - t
         timings["total"] = time.perf_counter() - prepared.started
-        interrupted = result.interrupted or (stop is not None and stop.requested)
-        result = replace(result, timings=timings, interrupted=interrupted)  # type: ignore[assignment]
+        interrupted = done.interrupted or (stop is not None and stop.requested)
+        result = replace(done, timings=timings, interrupted=interrupted)  # type: ignore[assignment]
     return result
+
+
+def _meshes_in_memory(result: Plan, prepared: Prepared) -> dict:
+    """Return the file-frame meshes of gripped parts that have no file to read again."""
+    from pathlib import Path
+
+    from fingerplan.simulate import prepared_mesh
+
+    gripped = {p.name for p in result.parts if p.grip is not None}
+    return {
+        s.name: prepared_mesh(s, result.settings)[0]
+        for s in prepared.stages
+        if s.name in gripped and not Path(s.source or "").is_file()
+    }
+
+
+def _with_file_hashes(result: Plan, prepared: Prepared) -> Plan:
+    """Give every part of a plan the sha256 of the bytes it was read from."""
+    if len(prepared.stages) != len(result.parts):
+        return result
+    parts = tuple(
+        replace(part, file_sha256=stage.file_sha256)
+        for part, stage in zip(result.parts, prepared.stages, strict=True)
+    )
+    return replace(result, parts=parts)

@@ -16,7 +16,7 @@ from __future__ import annotations
 import html
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -25,6 +25,9 @@ from fingerplan.geometry.kinematics import Chains, finger_boxes
 from fingerplan.model import Configuration, Gripper, Kit, PartStatus, PlanStatus, Settings
 from fingerplan.model.utility import CRITERIA, Weights
 from fingerplan.quality import GraspQuality
+
+if TYPE_CHECKING:  # the records of physics, without importing MuJoCo with every plan
+    from fingerplan.physics.records import PartSimulation
 
 __all__ = [
     "PlacedGrasp",
@@ -238,6 +241,11 @@ class PartOutcome:
     warnings : tuple of str
     grip : Grip or None
         How it is held, for a gripped part.
+    file_sha256 : str or None
+        sha256 of the part's bytes as read (of the file, or of the bytes an in-memory part
+        travelled as); ``""`` when they could not be read, None when not recorded.
+    simulation : PartSimulation or None
+        Its grasp simulated in MuJoCo (``Settings.simulate``), for a gripped part.
     """
 
     name: str
@@ -248,6 +256,8 @@ class PartOutcome:
     configuration: str | None = None
     warnings: tuple = ()
     grip: Grip | None = None
+    file_sha256: str | None = None
+    simulation: PartSimulation | None = None
 
     @property
     def data(self) -> dict:

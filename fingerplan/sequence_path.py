@@ -103,6 +103,7 @@ def solve(
     stop: StopRequest | None = None,
     solver_progress=None,
     verifiers=VERIFIERS,
+    executor: str = "local",
 ) -> Plan:
     """Plan prepared parts with configurations decided by the sequence model.
 
@@ -116,6 +117,8 @@ def solve(
     stop : StopRequest, optional
     solver_progress : callable, optional
     verifiers : sequence of VerifierFactory
+    executor : str
+        Where a verifier may spread a batch of candidates of the final selection.
 
     Returns
     -------
@@ -200,6 +203,7 @@ def solve(
         stop=stop,
         solver_progress=solver_progress,
         verifiers=verifiers,
+        executor=executor,
     )
     # The plan's settings are those of the final selection (its time limit), as plan.json
     # has always reported them on this path.

@@ -11,35 +11,61 @@ each task carrying the plan and a part's name. A part that cannot be simulated (
 changed file, failed decomposition, unstable simulation) is its record's verdict with the
 reason; the others are simulated.
 
-For a planner that wants to keep only grasps that hold in simulation,
-:func:`fingerplan.physics.cases.holds_in_simulation` answers for one part entry with one
-nominal case (a lazy verifier of candidates, like the collision oracle).
+Within a planning run (``Settings(simulate="verify" | "reject")``),
+:func:`simulate_planned` simulates every gripped part of a
+:class:`~fingerplan.results.Plan` the same way, and :func:`candidate_cell` builds the cell
+of a candidate the cover proposes (the grip the plan would hold) for
+:class:`fingerplan.verify.SimulationVerifier`, whose batches :func:`simulate_nominal`
+runs (one nominal case per candidate, one task per part).
 """
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import functools
 import logging
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
 
 from fingerplan.executors import Executor, make_executor
-from fingerplan.physics.cases import CASES, holds_in_simulation, simulate_part
+from fingerplan.physics.cases import (
+    CASES,
+    engine,
+    holds_in_simulation,
+    simulate_cell,
+    simulate_part,
+    standard_cases,
+)
+from fingerplan.physics.cell import Cell
 from fingerplan.physics.records import PartSimulation
 from fingerplan.physics.settings import PhysicsSettings, Thresholds
 
 __all__ = [
     "CASES",
+    "candidate_cell",
     "export_configuration",
     "failed_parts",
     "holds_in_simulation",
+    "plan_frame",
+    "prepared_mesh",
+    "simulate_nominal",
     "simulate_plan",
+    "simulate_planned",
     "with_simulation",
+    "worst_part",
+    "worst_parts",
 ]
 
 log = logging.getLogger(__name__)
 
 
-def _task(plan, which, force, settings, thresholds, options, name) -> PartSimulation:
+def _task(plan, which, force, settings, thresholds, options, item) -> PartSimulation:
+    name, mesh = item
+    if mesh is not None:
+        options = {**options, "meshes": {name: mesh}}
     return simulate_part(
         plan,
         name,
@@ -61,6 +87,10 @@ def simulate_plan(
     settings: PhysicsSettings | None = None,
     thresholds: Thresholds | None = None,
     progress=None,
+    kit=None,
+    meshes: dict | None = None,
+    trace: bool = False,
+    stop=None,
     **case_options,
 ) -> dict:
     """Simulate a plan's gripped parts; return ``{name: PartSimulation}`` in plan order.
@@ -82,6 +112,15 @@ def simulate_plan(
         See :mod:`fingerplan.physics.settings`.
     progress : callable, optional
         Called with each part's outcome as it finishes.
+    kit : Kit, optional
+        The plan's kit (default: loaded from the plan's kit file or name, per part).
+    meshes : dict, optional
+        ``{name: trimesh.Trimesh}`` in the file frame for parts whose file is not to be
+        read (parts given in memory); their hash is then not compared.
+    trace : bool
+        Keep each case's slip over time in the records (for plots).
+    stop : StopRequest, optional
+        Once requested, parts not yet simulated get a ``failed`` record saying so.
     **case_options
         ``friction_factor``, ``position_mm``, ``rotation_deg``.
 
@@ -93,6 +132,9 @@ def simulate_plan(
     thresholds = thresholds or Thresholds()
     gripped = [p["name"] for p in plan.get("parts", []) if p.get("status") == "gripped"]
     names = list(gripped if parts is None else parts)
+    options = dict(case_options, trace=trace)
+    if kit is not None:
+        options["kit"] = kit
     fn = functools.partial(
         _task,
         plan,
@@ -100,18 +142,31 @@ def simulate_plan(
         force,
         settings.to_dict(),
         thresholds.to_dict(),
-        dict(case_options),
+        options,
     )
+    items = [(name, (meshes or {}).get(name)) for name in names]
     ex = executor if isinstance(executor, Executor) else make_executor(executor)
-    outcomes = ex.map(fn, names, on_done=progress)
+    stopping = None if stop is None else (lambda: stop.requested)
+    outcomes = ex.map(fn, items, on_done=progress, stop=stopping)
     out = {}
     for name, outcome in zip(names, outcomes, strict=True):
         if outcome.ok:
             out[name] = outcome.value
         else:
             reason = outcome.error.splitlines()[0] if outcome.error else "the task failed"
+            if reason == "stopped":
+                reason = "not simulated: the run was stopped (Ctrl-C) first"
             log.warning("part %s: simulation failed: %s", name, reason)
-            out[name] = PartSimulation(name, "failed", reason, "failed")
+            out[name] = PartSimulation(
+                name,
+                "failed",
+                reason,
+                "failed",
+                engine=engine(),
+                timestep=settings.timestep,
+                settings=settings.to_dict(),
+                thresholds=thresholds.to_dict(),
+            )
     return out
 
 
@@ -123,6 +178,227 @@ def with_simulation(plan: dict, records: dict) -> dict:
         if record is not None:
             part["simulation"] = record.to_dict()
     return data
+
+
+# -- simulations within a planning run ---------------------------------------------------
+#
+# A recorded simulation must be one anyone can run again from plan.json: at the plan's
+# required force a grasp is on the edge of holding, and there a difference in the last
+# digit of an input (plan.json rounds lengths to 1e-6 mm) can turn holds into slips. So a
+# planning run simulates exactly the cell plan.json describes: the part's entry as
+# plan.py writes it, read back by ``read_cell`` with the part file read as
+# ``fingerplan simulate`` reads it. A part given in memory has no file to read; its
+# resting mesh is carried back to its file frame instead.
+
+
+def plan_frame(gripper, kit, settings) -> dict:
+    """Return the plan-level fields of plan.json a cell is read with (settings, gripper, kit)."""
+    from fingerplan.plan import gripper_json, kit_json
+
+    return {"settings": settings.to_dict(), "gripper": gripper_json(gripper), "kit": kit_json(kit)}
+
+
+def prepared_mesh(stage, settings):
+    """Return a prepared part's mesh in its file frame as a cell reads it, and its sha256.
+
+    Parameters
+    ----------
+    stage : PartGrasps
+    settings : Settings
+
+    Returns
+    -------
+    mesh : trimesh.Trimesh
+        The part file read again (as :func:`~fingerplan.physics.cell.read_cell` reads
+        it) when the part came from a file; else the resting mesh in the file frame.
+    sha256 : str
+        Of the file read (``""`` for a part given in memory).
+
+    Raises
+    ------
+    CellError
+        When the part file is missing, changed since it was prepared, or unreadable.
+    """
+    import trimesh
+
+    from fingerplan.physics.cell import read_part
+
+    source = Path(stage.source or "")
+    if stage.source and source.is_file():
+        return read_part(str(source), stage.file_sha256, settings.to_dict(), f"part {stage.name}")
+    assert stage.pose is not None and stage.vertices is not None, "a prepared part has a mesh"
+    back = stage.pose.rest_to_part
+    vertices = np.asarray(stage.vertices, dtype=float) @ back[:3, :3].T + back[:3, 3]
+    return trimesh.Trimesh(vertices, np.asarray(stage.faces), process=False), ""
+
+
+def candidate_cell(pool, part: int, variant: int, config: int, mesh, digest: str = "") -> Cell:
+    """Build the cell of a candidate of a verifier's pool: the grip the plan would hold.
+
+    The candidate's records (:func:`fingerplan.cover_path.candidate_grip`) are written as
+    plan.json's part entry and read back as :func:`fingerplan.simulate.simulate_planned`
+    reads the final plan's, so a candidate and the same grip in the plan are one cell.
+
+    Parameters
+    ----------
+    pool : CandidatePool
+    part, variant, config : int
+        The candidate: a part, its grasp variant and a configuration (chain).
+    mesh, digest
+        From :func:`prepared_mesh`.
+    """
+    from fingerplan.cover_path import candidate_grip
+    from fingerplan.model import PartStatus
+    from fingerplan.physics.cell import read_cell
+    from fingerplan.plan import part_json
+    from fingerplan.results import PartOutcome
+
+    stage = pool.parts[part]
+    grip, _ = candidate_grip(pool, part, variant, config)
+    kit = pool.chains.sequences.kit
+    label = pool.chains.sequences.configuration(config).label
+    outcome = PartOutcome(stage.name, stage.source, PartStatus.GRIPPED, configuration=label,
+                          grip=grip, file_sha256=stage.file_sha256)  # fmt: skip
+    frame = plan_frame(pool.gripper, kit, pool.settings)
+    cell = read_cell(frame, part_json(outcome), kit=kit, meshes={stage.name: mesh})
+    return replace(cell, file_sha256=digest)
+
+
+def _nominal_task(cell) -> str:
+    """Simulate the nominal case of one cell; return its verdict."""
+    cases, _ = standard_cases(cell, ("nominal",))
+    return simulate_cell(cell, cases).verdict
+
+
+def _decompose_task(cell) -> bool:
+    """Decompose a cell's part into the cache; return whether it could be."""
+    import trimesh
+
+    from fingerplan.physics.decompose import DecompositionError, decompose
+
+    mesh = trimesh.Trimesh(cell.vertices, cell.faces, process=False)
+    try:
+        decompose(mesh, content_hash=cell.file_sha256 or None, units=cell.units,
+                  where=f"part {cell.name}")  # fmt: skip
+    except DecompositionError:
+        return False  # the simulation says so, per candidate
+    return True
+
+
+def simulate_nominal(cells, *, executor="local") -> list:
+    """Simulate the nominal case of candidates' cells on an executor; return the verdicts.
+
+    Each part is decomposed once first (one task per part, into the decomposition
+    cache), so that its candidates, spread over the workers, find its pieces cached.
+
+    Parameters
+    ----------
+    cells : sequence of Cell
+    executor : str or Executor
+
+    Returns
+    -------
+    list of str
+        Per cell, the nominal case's verdict (``"failed"`` where its task failed).
+    """
+    cells = list(cells)
+    ex = executor if isinstance(executor, Executor) else make_executor(executor)
+    with ex if not ex.backend.is_open and not ex.backend.inline else contextlib.nullcontext():
+        if ex.workers > 1:
+            first: dict = {}
+            for cell in cells:
+                first.setdefault((cell.name, cell.file_sha256), cell)
+            ex.map(_decompose_task, list(first.values()))
+        outcomes = ex.map(_nominal_task, cells)
+    out = []
+    for cell, outcome in zip(cells, outcomes, strict=True):
+        if not outcome.ok:
+            reason = outcome.error.splitlines()[0] if outcome.error else "the task failed"
+            log.warning("simulating a candidate of %s failed: %s", cell.name, reason)
+        out.append(outcome.value if outcome.ok else "failed")
+    return out
+
+
+def simulate_planned(
+    plan,
+    *,
+    cases=CASES,
+    executor="local",
+    meshes: dict | None = None,
+    trace: bool = True,
+    stop=None,
+    progress=None,
+):
+    """Simulate every gripped part of a plan; return it with each one's ``simulation`` set.
+
+    The parts are simulated from the plan's own plan.json entries (see the note above),
+    each part's cases one task on the executor.
+
+    Parameters
+    ----------
+    plan : Plan
+    cases : sequence of str
+    executor : str or Executor
+    meshes : dict, optional
+        ``{name: trimesh.Trimesh}``, file frame, for parts that have no file to read.
+    trace : bool
+        Keep the slip over time in the records (the report's plots; not in plan.json).
+    stop : StopRequest, optional
+        Once requested, parts not yet simulated get a ``failed`` record saying so.
+    progress : callable, optional
+        ``progress(outcome)`` as each part finishes.
+    """
+    data = plan.to_dict(timings=False)
+    records = simulate_plan(
+        data,
+        cases=cases,
+        executor=executor,
+        kit=plan.kit,
+        meshes=meshes,
+        trace=trace,
+        stop=stop,
+        progress=progress,
+    )
+    parts = tuple(
+        replace(part, simulation=records[part.name]) if part.name in records else part
+        for part in plan.parts
+    )
+    return replace(plan, parts=parts)
+
+
+_SEVERITY = {"failed": 5, "unstable": 4, "drops": 3, "slips": 2, "holds": 1}
+
+
+def _worst_of(items) -> dict:
+    """Return ``{configuration: worst part's name}`` of ``(configuration, name, record)``."""
+    worst: dict[str, tuple] = {}
+    for config, name, record in items:
+        if record is None or not record.cases:
+            continue
+        main = next((c for c in record.cases if c.name == "nominal"), record.cases[0])
+        slip = main.slip_mm if main.slip_mm == main.slip_mm else 0.0
+        key = (_SEVERITY.get(record.verdict, 0), slip)
+        if config not in worst or key > worst[config][0]:
+            worst[config] = (key, name)
+    return {c: name for c, (_, name) in worst.items()}
+
+
+def worst_parts(plan) -> dict:
+    """Return ``{configuration id: the name of its part with the worst simulation}``.
+
+    Worst: the nominal verdict's severity (failed, unstable, drops, slips, holds), then
+    the nominal slip.
+    """
+    return _worst_of(
+        (p.configuration, p.name, p.simulation) for p in plan.parts if p.simulation is not None
+    )
+
+
+def worst_part(plan) -> str | None:
+    """Return the name of the plan's part with the worst simulation (None: none simulated)."""
+    return _worst_of(
+        ("plan", p.name, p.simulation) for p in plan.parts if p.simulation is not None
+    ).get("plan")
 
 
 def failed_parts(records: dict) -> list:
@@ -176,18 +452,10 @@ def read_plan(path) -> dict:
 
 def _worst(plan: dict, records: dict) -> dict:
     """Return ``{configuration: its part with the worst nominal verdict and slip}``."""
-    order = {"failed": 5, "unstable": 4, "drops": 3, "slips": 2, "holds": 1}
-    worst: dict[str, tuple] = {}
-    for part in plan.get("parts", []):
-        record = records.get(part.get("name"))
-        if record is None or not record.cases:
-            continue
-        main = record.cases[0]
-        key = (order.get(record.verdict, 0), main.slip_mm if main.slip_mm == main.slip_mm else 0)
-        config = part.get("configuration")
-        if config not in worst or key > worst[config][0]:
-            worst[config] = (key, part["name"])
-    return {c: name for c, (_, name) in worst.items()}
+    return _worst_of(
+        (p.get("configuration"), p.get("name"), records.get(p.get("name")))
+        for p in plan.get("parts", [])
+    )
 
 
 def simulate_command(

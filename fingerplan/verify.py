@@ -31,6 +31,8 @@ __all__ = [
     "CandidatePool",
     "Verifier",
     "CollisionVerifier",
+    "SimulationVerifier",
+    "OPTIONAL_VERIFIERS",
     "VerifierChain",
     "VerifierFactory",
     "VERIFIERS",
@@ -50,6 +52,8 @@ class CandidatePool:
         The configurations the candidates index.
     gripper : Gripper
     settings : Settings
+    executor : str
+        Where a verifier may spread its work (see :mod:`fingerplan.executors`).
     """
 
     parts: Sequence[PartGrasps]
@@ -57,6 +61,7 @@ class CandidatePool:
     chains: Chains
     gripper: Gripper
     settings: Settings
+    executor: str = "local"
     _frames: dict = field(default_factory=dict)
     _rows: dict = field(default_factory=dict)
 
@@ -113,6 +118,14 @@ class Verifier(ABC):
             Indices into the pool's chains, each a candidate of that part and variant.
         """
 
+    def check_many(self, groups) -> list:
+        """Check several groups at once: ``[(part, variant, configs)] -> [[code]]``.
+
+        The default asks :meth:`check` group by group; a verifier that can spread a batch
+        over workers overrides it.
+        """
+        return [list(self.check(p, v, configs)) for p, v, configs in groups]
+
 
 class CollisionVerifier(Verifier):
     """The whole motion swept through FCL: descent at the pre-grasp opening, then closing."""
@@ -134,11 +147,96 @@ class CollisionVerifier(Verifier):
         return ["" if r == 0 else PLACEMENT_RULES[int(r) - 1] for r in placed.reason]
 
 
+class SimulationVerifier(Verifier):
+    """The candidate's grasp simulated in MuJoCo at the gripper's force (the ``nominal`` case).
+
+    A candidate whose part slips or drops, whose simulation goes unstable or cannot run
+    (a failed decomposition) is refused; the plan then holds only grasps that hold in
+    simulation. The cell is built from the candidate's own records (the grip the plan
+    would hold), as :func:`fingerplan.simulate.candidate_cell` does. Used with
+    ``Settings(simulate="reject")``; a large batch is spread over the pool's executor.
+    """
+
+    name = "simulation"
+    step = "simulation"
+    codes = (
+        "slips_in_simulation",
+        "drops_in_simulation",
+        "unstable_in_simulation",
+        "not_simulated",
+    )
+
+    VERDICT_CODES = {
+        "holds": "",
+        "slips": "slips_in_simulation",
+        "drops": "drops_in_simulation",
+        "unstable": "unstable_in_simulation",
+        "failed": "not_simulated",
+    }
+    """The nominal case's verdict -> the reason code of a refusal."""
+
+    SPREAD = 8
+    """Batches of at least this many candidates go to the pool's executor."""
+
+    def check(self, part: int, variant: int, configs: np.ndarray) -> list:
+        """See :meth:`Verifier.check`."""
+        return self.check_many([(part, variant, configs)])[0]
+
+    def __init__(self, pool: CandidatePool):
+        super().__init__(pool)
+        self._meshes: dict = {}
+        """Part -> (mesh, sha256) in its file frame, or the CellError reading it gave."""
+
+    def _mesh(self, part: int):
+        from fingerplan.physics.cell import CellError
+        from fingerplan.simulate import prepared_mesh
+
+        if part not in self._meshes:
+            try:
+                self._meshes[part] = prepared_mesh(self.pool.parts[part], self.pool.settings)
+            except CellError as error:
+                self._meshes[part] = error
+        return self._meshes[part]
+
+    def check_many(self, groups) -> list:
+        """See :meth:`Verifier.check_many`: one nominal simulation per candidate."""
+        from fingerplan.physics.cell import CellError
+        from fingerplan.simulate import candidate_cell, simulate_nominal
+
+        pool = self.pool
+        cells: list = []
+        slots = []
+        for p, v, configs in groups:
+            items: list = []
+            for c in np.asarray(configs, dtype=np.int64).tolist():
+                mesh = self._mesh(p)
+                try:
+                    if isinstance(mesh, CellError):
+                        raise mesh
+                    cells.append(candidate_cell(pool, p, v, int(c), *mesh))
+                except CellError:
+                    items.append(None)  # its part file cannot be read as it was planned
+                    continue
+                items.append(len(cells) - 1)
+            slots.append(items)
+        # A few candidates run here; a batch is worth spreading over the workers.
+        executor = pool.executor if len(cells) >= self.SPREAD else "local"
+        verdicts = simulate_nominal(cells, executor=executor)
+        missing = self.VERDICT_CODES["failed"]
+        return [
+            [missing if k is None else self.VERDICT_CODES[verdicts[k]] for k in items]
+            for items in slots
+        ]
+
+
 VerifierFactory = Callable[[CandidatePool], Verifier]
 """A verifier class (or any callable making a verifier for a pool)."""
 
 VERIFIERS: tuple = (CollisionVerifier,)
 """The verifiers every plan uses by default, in the order they are asked."""
+
+OPTIONAL_VERIFIERS: tuple = (SimulationVerifier,)
+"""Verifiers a setting adds (``simulate="reject"``); their codes are known to every check."""
 
 
 class VerifierChain:
@@ -160,26 +258,53 @@ class VerifierChain:
 
     def check(self, part: int, variant: int, configs) -> np.ndarray:
         """Return whether each candidate passes every verifier, (k,) bool."""
-        configs = [int(c) for c in np.asarray(configs, dtype=np.int64).ravel()]
-        todo = list(dict.fromkeys(c for c in configs if (part, variant, c) not in self.cache))
+        return self.check_many([(part, variant, configs)])[0]
+
+    def check_many(self, groups) -> list:
+        """Check several ``(part, variant, configs)`` groups; return a (k,) bool per group.
+
+        Each verifier is asked once about everything the ones before it passed, so a
+        verifier that spreads a batch over workers sees the whole batch.
+        """
+        asked = [
+            (int(p), int(v), [int(c) for c in np.asarray(configs, dtype=np.int64).ravel()])
+            for p, v, configs in groups
+        ]
+        todo = [
+            (p, v, list(dict.fromkeys(c for c in configs if (p, v, c) not in self.cache)))
+            for p, v, configs in asked
+        ]
+        todo = [(p, v, configs) for p, v, configs in todo if configs]
         for k, verifier in enumerate(self.verifiers):
             if not todo:
                 break
             start = time.perf_counter()
-            codes = verifier.check(part, variant, np.array(todo, dtype=np.int64))
+            answers = verifier.check_many(
+                [(p, v, np.array(configs, dtype=np.int64)) for p, v, configs in todo]
+            )
             self.seconds[verifier.name] += time.perf_counter() - start
-            passed = []
-            for c, code in zip(todo, codes, strict=True):
-                if code:
-                    if code not in verifier.codes:
-                        raise ValueError(f"{verifier.name} answered the unknown code {code!r}")
-                    self.cache[part, variant, c] = (k, code)
-                else:
-                    passed.append(c)
-            todo = passed
-        for c in todo:
-            self.cache[part, variant, c] = (-1, "")
-        return np.array([self.cache[part, variant, c][1] == "" for c in configs], dtype=bool)
+            left = []
+            for (p, v, configs), codes in zip(todo, answers, strict=True):
+                passed = []
+                for c, code in zip(configs, codes, strict=True):
+                    if code:
+                        if code not in verifier.codes:
+                            raise ValueError(
+                                f"{verifier.name} answered the unknown code {code!r}"
+                            )
+                        self.cache[p, v, c] = (k, code)
+                    else:
+                        passed.append(c)
+                if passed:
+                    left.append((p, v, passed))
+            todo = left
+        for p, v, configs in todo:
+            for c in configs:
+                self.cache[p, v, c] = (-1, "")
+        return [
+            np.array([self.cache[p, v, c][1] == "" for c in configs], dtype=bool)
+            for p, v, configs in asked
+        ]
 
     def reason(self, part: int, variant: int, config: int) -> str:
         """Return the reason code a checked candidate was refused with, or ``""``."""

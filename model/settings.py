@@ -13,9 +13,13 @@ from dataclasses import dataclass, field
 from .errors import InputError
 from .utility import DEFAULT_WEIGHTS, Weights
 
-__all__ = ["Settings", "UNITS_TO_MM"]
+__all__ = ["SIMULATE", "Settings", "UNITS_TO_MM"]
 
 UNITS_TO_MM = {"mm": 1.0, "cm": 10.0, "m": 1000.0, "in": 25.4}
+
+SIMULATE = ("off", "verify", "reject")
+"""What a plan does with physics: nothing; simulate the final plan's grasps; also cut the
+candidates whose nominal simulation does not hold."""
 
 
 @dataclass(frozen=True, eq=False, slots=True)
@@ -58,6 +62,12 @@ class Settings:
         (the measured error is reported with the part's repairs).
     max_load_faces : int
         A part mesh with more faces is refused before it is parsed (memory cap).
+    simulate : {"off", "verify", "reject"}
+        ``verify``: every gripped part of the final plan is simulated in MuJoCo through the
+        standard cases (its ``simulation`` in plan.json and the report); ``reject``: also
+        a lazy verifier cuts every candidate whose nominal simulation slips or drops, so
+        the plan holds only grasps that hold; ``off``: neither (plan.json's ``settings``
+        then leaves the key out, as before it existed).
     """
 
     units: str = "mm"
@@ -76,6 +86,7 @@ class Settings:
     seed: int = 0
     max_faces: int = 200_000
     max_load_faces: int = 5_000_000
+    simulate: str = "off"
 
     def __post_init__(self):
         if self.units not in UNITS_TO_MM:
@@ -120,6 +131,11 @@ class Settings:
             )
         if not isinstance(self.weights, Weights):
             object.__setattr__(self, "weights", Weights(self.weights))
+        if self.simulate not in SIMULATE:
+            raise InputError(
+                f"simulate must be one of {', '.join(SIMULATE)}, got {self.simulate!r}",
+                "simulate",
+            )
 
     @property
     def scale(self) -> float:
@@ -134,4 +150,6 @@ class Settings:
         """Return the settings as a JSON-ready dict."""
         out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
         out["weights"] = dict(self.weights.values)
+        if self.simulate == "off":
+            del out["simulate"]  # plans without physics read as they always have
         return out

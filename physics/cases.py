@@ -197,6 +197,7 @@ def simulate_part(
     cache=True,
     trace: bool = False,
     kit=None,
+    meshes: dict | None = None,
     **case_options,
 ) -> PartSimulation:
     """Simulate one gripped part of a plan through its standard cases.
@@ -218,6 +219,9 @@ def simulate_part(
         Keep each case's slip over time.
     kit : Kit, optional
         The plan's kit, loaded once by the caller.
+    meshes : dict, optional
+        ``{name: trimesh.Trimesh}`` instead of reading part files (see
+        :func:`~.cell.read_cell`).
     **case_options
         ``friction_factor``, ``position_mm``, ``rotation_deg`` (see
         :func:`standard_cases`).
@@ -232,7 +236,7 @@ def simulate_part(
     thresholds = thresholds or Thresholds()
     start = time.perf_counter()
     try:
-        cell = read_cell(plan, part, kit=kit)
+        cell = read_cell(plan, part, kit=kit, meshes=meshes)
     except CellError as error:
         return PartSimulation(
             name,

@@ -23,7 +23,15 @@ import numpy as np
 
 from fingerplan.model import Configuration, FingerplanError, InputError, SequenceSet, load_kit
 
-__all__ = ["Cell", "CellError", "file_sha256", "read_cell"]
+__all__ = [
+    "Cell",
+    "CellError",
+    "contact_planes",
+    "file_sha256",
+    "mesh_inertia",
+    "read_cell",
+    "read_part",
+]
 
 MASS_TOL = 1e-3
 """Relative difference between the part file's mass and the plan's beyond which the file is
@@ -159,6 +167,14 @@ class Cell:
         return self.vertices @ r.T + t
 
 
+def mesh_inertia(mesh, mass: float) -> np.ndarray:
+    """Return a solid mesh's inertia about its centre of mass at a mass, (3, 3) kg mm^2.
+
+    trimesh gives it for unit density (mm^5); times mass / volume gives kg mm^2.
+    """
+    return np.asarray(mesh.moment_inertia, dtype=float) * (mass / float(mesh.volume))
+
+
 def file_sha256(path) -> str:
     """Return the sha256 of a file's bytes (hex)."""
     h = hashlib.sha256()
@@ -169,11 +185,29 @@ def file_sha256(path) -> str:
 
 
 def _planes(contacts) -> np.ndarray:
-    """One ``(point, normal)`` per distinct contact normal (the grasp's contact planes)."""
+    """One ``(point, normal)`` per distinct contact normal of plan.json's contacts."""
+    return contact_planes([c["point"] for c in contacts], [c["normal"] for c in contacts])
+
+
+def contact_planes(points, normals) -> np.ndarray:
+    """Return one ``(point, normal)`` per distinct contact plane of a grasp's contacts.
+
+    Parameters
+    ----------
+    points, normals : (n, 3) float
+        The contacts, normals into the part (any frame, mm).
+
+    Returns
+    -------
+    (p, 2, 3) float
+        Unit normals.
+    """
     planes: list[tuple[np.ndarray, np.ndarray]] = []
-    for c in contacts:
-        point = np.asarray(c["point"], dtype=float).reshape(3)
-        normal = np.asarray(c["normal"], dtype=float).reshape(3)
+    for point, normal in zip(
+        np.asarray(points, dtype=float).reshape(-1, 3),
+        np.asarray(normals, dtype=float).reshape(-1, 3),
+        strict=True,
+    ):
         normal = normal / np.linalg.norm(normal)
         if not any(abs(normal @ n - 1) < 1e-9 and abs(normal @ (point - p)) < 1e-6
                    for p, n in planes):  # fmt: skip
@@ -285,7 +319,7 @@ def read_cell(plan: dict, part, *, kit=None, meshes=None) -> Cell:
         mesh = meshes[name]
         digest = ""
     else:
-        mesh, digest = _read_part(path, entry, settings, where)
+        mesh, digest = read_part(path, entry.get("file_sha256"), settings, where)
     volume = float(mesh.volume)
     plan_density = float(settings.get("density", 2.7))
     mass_now = volume * plan_density * 1e-6
@@ -296,9 +330,7 @@ def read_cell(plan: dict, part, *, kit=None, meshes=None) -> Cell:
             "it changed since planning; plan it again",
             where,
         )
-    # Inertia about the centre of mass at the plan's mass (trimesh gives it for unit
-    # density, mm^5; times mass / volume gives kg mm^2).
-    inertia = np.asarray(mesh.moment_inertia, dtype=float) * (mass / volume)
+    inertia = mesh_inertia(mesh, mass)
     return Cell(
         name=name,
         file=path,
@@ -332,7 +364,31 @@ def read_cell(plan: dict, part, *, kit=None, meshes=None) -> Cell:
     )
 
 
-def _read_part(path: str, entry: dict, settings: dict, where: str):
+def read_part(path: str, recorded: str | None, settings: dict, where: str = ""):
+    """Read a part file as a plan's settings read it; compare its sha256 with the recorded.
+
+    Parameters
+    ----------
+    path : str
+    recorded : str or None
+        The sha256 the plan records for it (None or ``""``: not compared).
+    settings : dict
+        plan.json's ``settings`` (units, density, face limits).
+    where : str
+        For messages.
+
+    Returns
+    -------
+    mesh : trimesh.Trimesh
+        File frame, mm.
+    digest : str
+        The file's sha256.
+
+    Raises
+    ------
+    CellError
+        ``file_missing``, ``file_changed`` or ``unreadable``.
+    """
     from fingerplan.geometry.mesh import load_part
 
     if not path:
@@ -340,7 +396,6 @@ def _read_part(path: str, entry: dict, settings: dict, where: str):
     if not Path(path).is_file():
         raise CellError("file_missing", f"the part file {path} is missing", where)
     digest = file_sha256(path)
-    recorded = entry.get("file_sha256")
     if recorded and recorded != digest:
         raise CellError(
             "file_changed",

@@ -63,6 +63,7 @@ def frame_strip(
     height: int = 240,
     backends=None,
     timeout: float = 300.0,
+    mesh=None,
 ) -> dict:
     """Render one grasp's nominal case as a strip of frames into a PNG.
 
@@ -82,6 +83,9 @@ def frame_strip(
         GL backends to try (default: ``MUJOCO_GL`` if set, then :data:`GL_BACKENDS`).
     timeout : float
         Seconds per attempt.
+    mesh : trimesh.Trimesh, optional
+        The part in its file frame, mm, instead of reading its file (a part that was
+        given in memory).
 
     Returns
     -------
@@ -101,6 +105,11 @@ def frame_strip(
     errors = []
     with tempfile.TemporaryDirectory() as tmp:
         job = Path(tmp) / "job.json"
+        mesh_file = None
+        if mesh is not None:
+            mesh_file = Path(tmp) / "mesh.npz"
+            np.savez(mesh_file, vertices=np.asarray(mesh.vertices, dtype=float),
+                     faces=np.asarray(mesh.faces, dtype=np.int64))  # fmt: skip
         job.write_text(
             json.dumps(
                 {
@@ -110,6 +119,7 @@ def frame_strip(
                     "width": width,
                     "height": height,
                     "out": str(path),
+                    "mesh": None if mesh_file is None else str(mesh_file),
                 }
             )
         )
@@ -148,6 +158,7 @@ def frame_strip(
 def _render(job_file: str) -> None:
     """Run a frame-strip job in this process (MUJOCO_GL already chosen)."""
     import mujoco
+    import trimesh
     from PIL import Image, ImageDraw
 
     from .cases import standard_cases
@@ -157,8 +168,12 @@ def _render(job_file: str) -> None:
 
     job = json.loads(Path(job_file).read_text())
     plan, width, height = job["plan"], int(job["width"]), int(job["height"])
-    cell = read_cell(plan, job["part"])
-    import trimesh
+    meshes = None
+    if job.get("mesh"):
+        with np.load(job["mesh"]) as data:
+            given = trimesh.Trimesh(data["vertices"], data["faces"], process=False)
+        meshes = {job["part"]: given}
+    cell = read_cell(plan, job["part"], meshes=meshes)
 
     pieces = decompose(
         trimesh.Trimesh(cell.vertices, cell.faces, process=False),

@@ -25,6 +25,8 @@ text-align:left;vertical-align:top}th{background:#f3f3f3}td.num{text-align:right
 .muted{color:#666}.bad{color:#b00}.ok{color:#070}
 code{background:#f6f6f6;padding:0 .2rem}
 .legend span{display:inline-block;padding:0 .5rem;margin-right:.4rem;border-radius:3px;color:#fff}
+.slips img{width:100%;max-width:880px;border:1px solid #eee;margin-bottom:.4rem}
+.frames img{width:100%;border:1px solid #eee}
 """
 
 
@@ -96,7 +98,7 @@ def pareto_png(pareto: list, chosen: int | None = None) -> bytes | None:
     return buffer.getvalue()
 
 
-def report_html(plans, renders=None, title: str | None = None) -> str:
+def report_html(plans, renders=None, title: str | None = None, figures=None) -> str:
     """Return the report page of one or more plans.
 
     Parameters
@@ -106,10 +108,15 @@ def report_html(plans, renders=None, title: str | None = None) -> str:
     renders : dict or list of dict, optional
         Per plan ``{configuration id: {"front": png bytes, "iso": png bytes}}``.
     title : str, optional
+    figures : dict or list of dict, optional
+        Per plan the pictures of its simulated grasps
+        (:func:`fingerplan.outputs.simulation_figures`).
     """
     if isinstance(plans, dict):
         plans, renders = [plans], [renders or {}]
+        figures = [figures or {}]
     renders = renders or [{} for _ in plans]
+    figures = figures or [{} for _ in plans]
     if title is None:
         title = _title(plans[0]) if len(plans) == 1 else f"fingerplan: {len(plans)} plans"
     out = [
@@ -126,7 +133,13 @@ def report_html(plans, renders=None, title: str | None = None) -> str:
         out.append(f"<section id='plan-{i}'>")
         if len(plans) > 1:
             out.append(f"<h1>{html.escape(_title(plan))}</h1>")
-        out.extend(_section(plan, pics or {}, i))
+        section = _section(plan, pics or {}, i)
+        simulated = _simulation_section(plan, figures[i] or {}, i)
+        if simulated:
+            # After the parts not gripped, before the Pareto front.
+            at = next(k for k, f in enumerate(section) if f.startswith(f"<h2 id='pareto-{i}'"))
+            section[at:at] = simulated
+        out.extend(section)
         out.append("</section>")
     out.append(
         f"<p class='muted'>fingerplan {html.escape(str(plans[0].get('fingerplan', '')))}; "
@@ -316,4 +329,151 @@ def _section(plan: dict, renders: dict, number: int) -> list:
     out.append(f"<h2 id='settings-{number}'>Settings</h2>")
     settings = json.dumps(plan.get("settings", {}), indent=2, sort_keys=True)
     out.append(f"<pre>{html.escape(settings)}</pre>")
+    return out
+
+
+# -- simulation ---------------------------------------------------------------------------
+
+_VERDICT_CLASS = {"holds": "ok", "slips": "bad", "drops": "bad", "unstable": "bad",
+                  "failed": "bad"}  # fmt: skip
+
+
+def _verdict(case: dict | None) -> str:
+    """Return one case as ``verdict, slip``: coloured, with the slip in mm and degrees."""
+    if not case:
+        return "&ndash;"
+    verdict = str(case.get("verdict", "?"))
+    css = _VERDICT_CLASS.get(verdict, "")
+    slip, turn = case.get("slip_mm"), case.get("slip_deg")
+    detail = ""
+    if slip is not None and turn is not None and verdict in ("holds", "slips", "drops"):
+        detail = f" <span class='muted'>{slip:.3g} mm, {turn:.2g}&deg;</span>"
+    return f"<span class='{css}'>{html.escape(verdict)}</span>{detail}"
+
+
+def _placement(cases: dict) -> str:
+    """Return the placement cases as held / tested, naming those that did not hold."""
+    placed = {
+        n: c for n, c in cases.items()
+        if any((c.get("offset") or {}).get(k) for k in ("y_mm", "z_mm", "rx_deg"))
+    }  # fmt: skip
+    if not placed:
+        return "&ndash;"
+    held = [n for n, c in placed.items() if c.get("verdict") == "holds"]
+    text = f"{len(held)}/{len(placed)} hold"
+    missed = [f"{n} {c.get('verdict')}" for n, c in placed.items() if n not in held]
+    if missed:
+        text += f" <span class='bad'>({html.escape(', '.join(missed))})</span>"
+    return text
+
+
+def _robustness(robust: dict) -> str:
+    position, rotation = robust.get("position_mm"), robust.get("rotation_deg")
+    if position is None and rotation is None:
+        return "&ndash;"
+    return f"&plusmn;{_fmt(position, 1)} mm, &plusmn;{_fmt(rotation, 1)}&deg;"
+
+
+def _simulation_section(plan: dict, figures: dict, number: int) -> list:
+    """Return the HTML of the simulated grasps, as a list of fragments.
+
+    Per part each case's verdict and slip and the robustness; the slip over time of each
+    configuration's worst part; a frame strip of one grasp.
+    """
+    simulated = [p for p in plan.get("parts", []) if isinstance(p.get("simulation"), dict)]
+    if not simulated:
+        return []
+    out = [f"<h2 id='simulation-{number}'>Simulation</h2>"]
+    first = next((p["simulation"] for p in simulated if p["simulation"].get("engine")),
+                 simulated[0]["simulation"])  # fmt: skip
+    engine = first.get("engine", {})
+    limits = first.get("thresholds", {})
+    counts: dict = {}
+    for p in simulated:
+        verdict = p["simulation"].get("verdict", "?")
+        counts[verdict] = counts.get(verdict, 0) + 1
+    summary = ", ".join(f"{n} {html.escape(v)}" for v, n in sorted(counts.items()))
+    mode = plan.get("settings", {}).get("simulate")
+    cut = (
+        " Candidates whose nominal simulation did not hold were cut from the cover "
+        "(<code>--simulate reject</code>)."
+        if mode == "reject"
+        else ""
+    )
+    out.append(
+        f"<p>Every gripped part's grasp simulated in {html.escape(str(engine.get('name', '')))}"
+        f" {html.escape(str(engine.get('version', '')))} (time step "
+        f"{_fmt(first.get('timestep'), 4)} s): descent, closing, lift, &plusmn;1 g along x, "
+        "y and z, hold. A part <b>holds</b> when it moves less than "
+        f"{_fmt(limits.get('slip_mm'), 2)} mm and turns less than "
+        f"{_fmt(limits.get('slip_deg'), 1)}&deg; relative to the fingertips after closing, "
+        f"<b>drops</b> beyond {_fmt(limits.get('drop_mm'), 1)} mm or when a pad loses it, "
+        f"and <b>slips</b> in between. At the gripper's force: {summary}.{cut}</p>"
+    )
+    rows = []
+    for p in simulated:
+        sim = p["simulation"]
+        cases = sim.get("cases", {})
+        decomposition = sim.get("decomposition", {})
+        pieces = decomposition.get("pieces")
+        error = decomposition.get("volume_error")
+        shape = "&ndash;" if pieces is None else f"{pieces} ({_fmt(100 * error + 0.0, 1)} %)"
+        name = html.escape(p["name"])
+        if sim.get("status") == "failed":
+            reason = f"<span class='bad'>failed</span>: {html.escape(sim.get('reason', ''))}"
+            rows.append([name, html.escape(str(p.get("configuration"))), reason, "", "", "",
+                         "", "", _fmt(sim.get("seconds"), 1)])  # fmt: skip
+            continue
+        rows.append(
+            [
+                name,
+                html.escape(str(p.get("configuration"))),
+                _verdict(cases.get("nominal")),
+                _verdict(cases.get("required")),
+                _verdict(cases.get("friction")),
+                _placement(cases),
+                _robustness(sim.get("robustness", {})),
+                shape,
+                _fmt(sim.get("seconds"), 1),
+            ]
+        )
+    out.append(
+        _table(
+            [
+                "part",
+                "configuration",
+                "gripper's force",
+                "required force",
+                "half friction",
+                "placed off (1 mm, 2 deg)",
+                "robustness",
+                "convex pieces (volume error)",
+                "sim seconds",
+            ],
+            rows,
+            numeric=(8,),
+        )
+    )
+    slips = figures.get("slip", {})
+    if slips:
+        out.append("<p>Slip relative to the fingertips over time, each configuration's "
+                   "worst part (log scale; the dashed line is the holding limit):</p>")  # fmt: skip
+        out.append("<div class='slips'>")
+        for config, figure in slips.items():
+            out.append(_img(figure["png"], f"slip over time {config} {figure['part']}"))
+        out.append("</div>")
+    frames = figures.get("frames")
+    if frames and "png" in frames:
+        out.append(
+            f"<p>The grasp of {html.escape(frames['part'])} at the gripper's force "
+            f"({html.escape(frames.get('verdict', ''))}), rendered offscreen with "
+            f"{html.escape(frames.get('backend', ''))}:</p>"
+        )
+        out.append("<div class='frames'>" + _img(frames["png"], f"frames {frames['part']}")
+                   + "</div>")  # fmt: skip
+    elif frames:
+        out.append(
+            f"<p class='muted'>No frames of {html.escape(frames['part'])}: "
+            f"{html.escape(frames.get('error', ''))}</p>"
+        )
     return out

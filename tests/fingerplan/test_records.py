@@ -59,34 +59,34 @@ def test_plan_records_are_typed(small_plan):
 
 @dataclasses.dataclass(frozen=True, eq=False, slots=True)
 class _Verdict:
-    drops: bool
+    fails: bool
 
 
 @dataclasses.dataclass(frozen=True, eq=False, slots=True)
-class _SimulatedPart(PartOutcome):
-    simulation: _Verdict | None = None
+class _InspectedPart(PartOutcome):
+    inspection: _Verdict | None = None
 
 
 def test_an_optional_part_result_is_one_field_one_serialiser_one_check(small_plan, monkeypatch):
     monkeypatch.setitem(
-        plan_module.PART_RESULTS, "simulation", lambda v: {"simulation": {"drops": v.drops}}
+        plan_module.PART_RESULTS, "inspection", lambda v: {"inspection": {"fails": v.fails}}
     )
     monkeypatch.setitem(
         PART_CHECKS,
-        "simulation",
-        lambda part, context: ["its grasp drops"] * part["simulation"]["drops"],
+        "inspection",
+        lambda part, context: ["it fails inspection"] * part["inspection"]["fails"],
     )
     base = small_plan.parts[0]
     fields = {f.name: getattr(base, f.name) for f in dataclasses.fields(PartOutcome)}
     # Without the result nothing changes; with it, one key more, checked.
-    assert part_json(_SimulatedPart(**fields)) == part_json(base)
-    dropped = part_json(_SimulatedPart(**fields, simulation=_Verdict(True)))
-    assert dropped["simulation"] == {"drops": True}
+    assert part_json(_InspectedPart(**fields)) == part_json(base)
+    failed = part_json(_InspectedPart(**fields, inspection=_Verdict(True)))
+    assert failed["inspection"] == {"fails": True}
     data = small_plan.to_dict()
-    data["parts"][0] = dropped
+    data["parts"][0] = failed
     problems = check_plan(data)
-    assert any("its grasp drops" in p for p in problems)
-    data["parts"][0] = part_json(_SimulatedPart(**fields, simulation=_Verdict(False)))
+    assert any("it fails inspection" in p for p in problems)
+    data["parts"][0] = part_json(_InspectedPart(**fields, inspection=_Verdict(False)))
     assert check_plan(data) == []
 
 
