@@ -27,6 +27,7 @@ import numpy as np
 
 from fingerplan import __version__
 from fingerplan.geometry.kinematics import Chains
+from fingerplan.quality import holding_model
 from fingerplan.results import (
     Grip,
     Objective,
@@ -326,6 +327,7 @@ def gripper_json(g) -> dict:
         "file": g.path,
         "stroke": g.stroke,
         "jaw_closed_x": g.jaw_closed_x,
+        "force_min": g.force_min,
         "force_max": g.force_max,
         "max_finger_length": g.max_finger_length,
         "projection": {"a": g.projection_a, "b": g.projection_b},
@@ -355,6 +357,7 @@ def plan_dict(plan: Plan, timings: bool = True) -> dict:
         "kit": kit_json(plan.kit),
         "gripper": gripper_json(plan.gripper),
         "settings": plan.settings.to_dict(),
+        "holding_model": holding_model(plan.settings, plan.gripper),
         "status": str(plan.status),
         "interrupted": plan.interrupted,
         "objective": _objective_json(plan.objective),
