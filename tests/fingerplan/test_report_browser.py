@@ -252,15 +252,20 @@ def hue_masks(rgb: np.ndarray) -> dict:
 
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):
-    """Plan a small family with two configurations and an ungrippable part; write it."""
+    """Plan a small family with two configurations and an ungrippable part, its grasps
+    simulated; write it."""
+    mp = pytest.MonkeyPatch()
+    mp.setenv("FINGERPLAN_CACHE", str(tmp_path_factory.mktemp("cache")))
     parts = [spectrum_part(n.rsplit("-", 1)[0], int(n.rsplit("-", 1)[1])) for n in PARTS]
     # A 400 mm block is wider than any finger opens: the report must list it as missed.
     block = trimesh.creation.box((400.0, 400.0, 30.0))
     block.metadata["name"] = "wide-block"
     parts.append(block)
-    plan = fp.plan_family(parts, "schunk-egl-90", "wbk-paper", fp.Settings(time_limit=10.0))
+    settings = fp.Settings(time_limit=10.0, simulate="verify")
+    plan = fp.plan_family(parts, "schunk-egl-90", "wbk-paper", settings)
     out = tmp_path_factory.mktemp("report")
     written = write_outputs(plan, out, report_title=TITLE)
+    mp.undo()
     return plan, written
 
 
@@ -293,9 +298,14 @@ def test_report_loads_every_image_and_table(report, page):
     state, _, _ = page
     assert state["title"] == TITLE and state["readyState"] == "complete"
     assert plan.gripped >= 3 and len(plan.configurations) >= 2, plan
-    # Two renders per configuration and the Pareto plot, all decoded, all embedded.
+    # Two renders per configuration, the Pareto plot, a slip plot per configuration and
+    # the frame strip of one simulated grasp (when offscreen GL works), all decoded, all
+    # embedded.
     images = state["images"]
-    assert len(images) == 2 * len(plan.configurations) + 1
+    frames = [img for img in images if img["alt"].startswith("frames ")]
+    slips = [img for img in images if img["alt"].startswith("slip over time ")]
+    assert len(slips) == len(plan.configurations)
+    assert len(images) == 3 * len(plan.configurations) + 1 + len(frames)
     for img in images:
         assert img["complete"] and img["naturalWidth"] > 0 and img["naturalHeight"] > 0, img
         assert img["scheme"] == "data", img
@@ -314,6 +324,28 @@ def test_report_loads_every_image_and_table(report, page):
     missed = [p for p in plan.parts if p.status != "gripped"]
     assert missed and "Parts not gripped" in text
     assert all(p.reason in text for p in missed)
+
+
+@pytest.mark.slow
+def test_report_shows_the_simulated_grasps(report, page):
+    plan, _ = report
+    state, _, _ = page
+    text = state["text"]
+    assert "Simulation" in text and "mujoco" in text
+    for header in ("gripper's force", "required force", "half friction", "robustness"):
+        assert header in state["headers"], header
+    gripped = [p for p in plan.parts if p.status == "gripped"]
+    assert gripped and all(p.simulation is not None for p in gripped)
+    # Each simulated part's verdict at the gripper's force is on the page, in its row.
+    rows = [line for line in text.splitlines() if line.split("\t")[0] in {p.name for p in gripped}]
+    for p in gripped:
+        assert any(line.startswith(p.name + "\t") and p.simulation.verdict in line
+                   for line in rows), p.name  # fmt: skip
+    frames = [img for img in state["images"] if img["alt"].startswith("frames ")]
+    # Offscreen GL renders a strip here, or the page says why it could not.
+    assert frames or "No frames of" in text
+    for img in frames:
+        assert img["naturalWidth"] > 4 * img["naturalHeight"], img  # a strip of frames
 
 
 @pytest.mark.slow
