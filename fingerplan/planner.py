@@ -465,16 +465,15 @@ def plan(
 
 
 def _meshes_in_memory(result: Plan, prepared: Prepared) -> dict:
-    """Return the file-frame meshes of gripped parts that have no file to read again."""
+    """Return ``{part index: mesh}``, file frame, of gripped parts without a file to read."""
     from pathlib import Path
 
     from fingerplan.simulate import prepared_mesh
 
-    gripped = {p.name for p in result.parts if p.grip is not None}
     return {
-        s.name: prepared_mesh(s, result.settings)[0]
-        for s in prepared.stages
-        if s.name in gripped and not Path(s.source or "").is_file()
+        k: prepared_mesh(stage, result.settings)[0]
+        for k, (part, stage) in enumerate(zip(result.parts, prepared.stages, strict=True))
+        if part.grip is not None and not Path(stage.source or "").is_file()
     }
 
 

@@ -16,7 +16,7 @@ Within a planning run (``Settings(simulate="verify" | "reject")``),
 :class:`~fingerplan.results.Plan` the same way, and :func:`candidate_cell` builds the cell
 of a candidate the cover proposes (the grip the plan would hold) for
 :class:`fingerplan.verify.SimulationVerifier`, whose batches :func:`simulate_nominal`
-runs (one nominal case per candidate, one task per part).
+runs (one nominal case per candidate, spread over the executor).
 """
 
 from __future__ import annotations
@@ -63,12 +63,13 @@ log = logging.getLogger(__name__)
 
 
 def _task(plan, which, force, settings, thresholds, options, item) -> PartSimulation:
-    name, mesh = item
+    part, mesh = item
     if mesh is not None:
+        name = part.get("name") if isinstance(part, dict) else part
         options = {**options, "meshes": {name: mesh}}
     return simulate_part(
         plan,
-        name,
+        part,
         which,
         force=force,
         settings=PhysicsSettings.from_dict(settings),
@@ -128,10 +129,33 @@ def simulate_plan(
     -------
     dict
     """
-    settings = settings or PhysicsSettings()
-    thresholds = thresholds or Thresholds()
     gripped = [p["name"] for p in plan.get("parts", []) if p.get("status") == "gripped"]
     names = list(gripped if parts is None else parts)
+    items = [(name, (meshes or {}).get(name)) for name in names]
+    records = _simulate(
+        plan,
+        items,
+        cases,
+        executor=executor,
+        force=force,
+        settings=settings,
+        thresholds=thresholds,
+        progress=progress,
+        kit=kit,
+        trace=trace,
+        stop=stop,
+        case_options=case_options,
+    )
+    return dict(zip(names, records, strict=True))
+
+
+def _simulate(
+    plan, items, cases, *, executor, force, settings, thresholds, progress, kit, trace, stop,
+    case_options,
+) -> list:  # fmt: skip
+    """Simulate ``[(part name or entry, mesh or None)]``; one record per item, in order."""
+    settings = settings or PhysicsSettings()
+    thresholds = thresholds or Thresholds()
     options = dict(case_options, trace=trace)
     if kit is not None:
         options["kit"] = kit
@@ -144,20 +168,21 @@ def simulate_plan(
         thresholds.to_dict(),
         options,
     )
-    items = [(name, (meshes or {}).get(name)) for name in names]
     ex = executor if isinstance(executor, Executor) else make_executor(executor)
     stopping = None if stop is None else (lambda: stop.requested)
     outcomes = ex.map(fn, items, on_done=progress, stop=stopping)
-    out = {}
-    for name, outcome in zip(names, outcomes, strict=True):
+    out = []
+    for (part, _), outcome in zip(items, outcomes, strict=True):
         if outcome.ok:
-            out[name] = outcome.value
-        else:
-            reason = outcome.error.splitlines()[0] if outcome.error else "the task failed"
-            if reason == "stopped":
-                reason = "not simulated: the run was stopped (Ctrl-C) first"
-            log.warning("part %s: simulation failed: %s", name, reason)
-            out[name] = PartSimulation(
+            out.append(outcome.value)
+            continue
+        name = part.get("name", "?") if isinstance(part, dict) else str(part)
+        reason = outcome.error.splitlines()[0] if outcome.error else "the task failed"
+        if reason == "stopped":
+            reason = "not simulated: the run was stopped (Ctrl-C) first"
+        log.warning("part %s: simulation failed: %s", name, reason)
+        out.append(
+            PartSimulation(
                 name,
                 "failed",
                 reason,
@@ -167,6 +192,7 @@ def simulate_plan(
                 settings=settings.to_dict(),
                 thresholds=thresholds.to_dict(),
             )
+        )
     return out
 
 
@@ -340,7 +366,7 @@ def simulate_planned(
     cases : sequence of str
     executor : str or Executor
     meshes : dict, optional
-        ``{name: trimesh.Trimesh}``, file frame, for parts that have no file to read.
+        ``{part index: trimesh.Trimesh}``, file frame, for parts that have no file to read.
     trace : bool
         Keep the slip over time in the records (the report's plots; not in plan.json).
     stop : StopRequest, optional
@@ -349,19 +375,27 @@ def simulate_planned(
         ``progress(outcome)`` as each part finishes.
     """
     data = plan.to_dict(timings=False)
-    records = simulate_plan(
+    # Each part by its own entry (names need not be unique), with its mesh where given.
+    chosen = [k for k, p in enumerate(data["parts"]) if p.get("status") == "gripped"]
+    items = [(data["parts"][k], (meshes or {}).get(k)) for k in chosen]
+    records = _simulate(
         data,
-        cases=cases,
+        items,
+        cases,
         executor=executor,
+        force=None,
+        settings=None,
+        thresholds=None,
+        progress=progress,
         kit=plan.kit,
-        meshes=meshes,
         trace=trace,
         stop=stop,
-        progress=progress,
+        case_options={},
     )
+    found = dict(zip(chosen, records, strict=True))
     parts = tuple(
-        replace(part, simulation=records[part.name]) if part.name in records else part
-        for part in plan.parts
+        replace(part, simulation=found[k]) if k in found else part
+        for k, part in enumerate(plan.parts)
     )
     return replace(plan, parts=parts)
 

@@ -151,9 +151,10 @@ class SimulationVerifier(Verifier):
     """The candidate's grasp simulated in MuJoCo at the gripper's force (the ``nominal`` case).
 
     A candidate whose part slips or drops, whose simulation goes unstable or cannot run
-    (a failed decomposition) is refused; the plan then holds only grasps that hold in
-    simulation. The cell is built from the candidate's own records (the grip the plan
-    would hold), as :func:`fingerplan.simulate.candidate_cell` does. Used with
+    (a failed decomposition, a part file changed since it was prepared) is refused; the
+    plan then holds only grasps that hold in simulation. The cell is the candidate's own
+    grip as plan.json would state it (:func:`fingerplan.simulate.candidate_cell`), so
+    the final plan's simulation of the same grasp is the same simulation. Used with
     ``Settings(simulate="reject")``; a large batch is spread over the pool's executor.
     """
 
@@ -178,14 +179,14 @@ class SimulationVerifier(Verifier):
     SPREAD = 8
     """Batches of at least this many candidates go to the pool's executor."""
 
-    def check(self, part: int, variant: int, configs: np.ndarray) -> list:
-        """See :meth:`Verifier.check`."""
-        return self.check_many([(part, variant, configs)])[0]
-
     def __init__(self, pool: CandidatePool):
         super().__init__(pool)
         self._meshes: dict = {}
         """Part -> (mesh, sha256) in its file frame, or the CellError reading it gave."""
+
+    def check(self, part: int, variant: int, configs: np.ndarray) -> list:
+        """See :meth:`Verifier.check`."""
+        return self.check_many([(part, variant, configs)])[0]
 
     def _mesh(self, part: int):
         from fingerplan.physics.cell import CellError
