@@ -18,7 +18,11 @@ What is checked:
 * the holding model (``holding_model``, when the plan states one): the friction and
   torsion it names are the settings' and the contacts', its force floor the gripper's
   minimum, and every gripped part's gripping force is its required force or that floor,
-  within the gripper's maximum.
+  within the gripper's maximum;
+* when the plan has fingertip inserts, each insert's STL (beside the plan.json) is a
+  watertight solid of its stated volume inside the kit's blank that keeps its fastening
+  holes and wall, and every part it serves stays out of it at the grasp, while the jaws
+  close and during the descent (sampled, independently of FCL), its contacts on both.
 
 Optional results (a simulation verdict per part, inserts per configuration, stock and cost
 per plan) are checked by the functions registered for their plan.json key in
@@ -65,12 +69,15 @@ class CheckContext:
         Loaded from the plan's files or names.
     meshes : dict or None
         Part meshes given to :func:`check_plan`.
+    directory : Path or None
+        Where the plan.json lies (files it names, such as insert STLs, are beside it).
     """
 
     plan: dict
     kit: Any
     gripper: Any
     meshes: dict | None
+    directory: Path | None = None
 
 
 Check = Callable[[dict, CheckContext], list]
@@ -82,7 +89,15 @@ PART_CHECKS: dict[str, Check] = {}
 CONFIGURATION_CHECKS: dict[str, Check] = {}
 """plan.json key of an optional per-configuration result -> its check."""
 
-PLAN_CHECKS: dict[str, Check] = {}
+
+def _check_inserts(data: dict, context: CheckContext) -> list:
+    """Check the plan's fingertip inserts (:func:`fingerplan.inserts.check_inserts`)."""
+    from fingerplan.inserts import check_inserts
+
+    return check_inserts(data, meshes=context.meshes, directory=context.directory)
+
+
+PLAN_CHECKS: dict[str, Check] = {"inserts": _check_inserts}
 """plan.json key of an optional per-plan result -> its check (given the whole plan)."""
 
 
@@ -176,7 +191,7 @@ def _record(data: dict, key: str, load):
     raise CatalogError(f"the plan's {key} can be found neither at its file nor by name", key)
 
 
-def check_plan(plan, meshes=None, sample: int = 6) -> list:
+def check_plan(plan, meshes=None, sample: int = 6, directory=None) -> list:
     """Verify a plan; return the problems found (an empty list means it is sound).
 
     Parameters
@@ -187,6 +202,8 @@ def check_plan(plan, meshes=None, sample: int = 6) -> list:
         part's file is read (parts whose file cannot be read get no mesh checks).
     sample : int
         Sample points per box edge for the collision re-check.
+    directory : path, optional
+        Where the files the plan names lie (insert STLs); by default beside the plan.json.
 
     Returns
     -------
@@ -202,7 +219,10 @@ def check_plan(plan, meshes=None, sample: int = 6) -> list:
     except FingerplanError as error:
         return [str(error)]
     settings = data["settings"]
-    context = CheckContext(data, kit, gripper, meshes)
+    if directory is None and isinstance(plan, (str, Path)):
+        directory = Path(plan).parent
+    directory = None if directory is None else Path(directory)
+    context = CheckContext(data, kit, gripper, meshes, directory)
     if not known(PlanStatus, data.get("status")):
         problems.append(f"unknown plan status {data.get('status')!r}")
     configs = {c["id"]: c for c in data["configurations"]}
@@ -320,7 +340,10 @@ def _check_part(part, config, kit, gripper, settings, meshes, sample) -> list:
         problems.append(f"{where}: the pads are not on the grasp points")
     normals = np.asarray(grasp["normals"], float) @ rot.T
     limit = np.cos(np.radians(ANGLE_TOL_DEG))
-    if normals[0] @ [-1, 0, 0] < limit or normals[1] @ [1, 0, 0] < limit:
+    inward = normals[0] @ [-1, 0, 0] >= limit and normals[1] @ [1, 0, 0] >= limit
+    # an inside grip (pads facing outwards) only where the run allowed one
+    outward = normals[0] @ [1, 0, 0] >= limit and normals[1] @ [-1, 0, 0] >= limit
+    if not (inward or (outward and settings.get("grip", "outside") in ("inside", "both"))):
         problems.append(f"{where}: the grasp normals are not along the jaw axis")
     if not grasp.get("holds"):
         problems.append(f"{where}: its grasp does not hold")
@@ -469,3 +492,286 @@ def _check_forces(part: dict, torsion: float, floor: float, gripper) -> list:
 
 
 PLAN_CHECKS["holding_model"] = _check_holding_model
+# -- shop floor: setup times, stock and cost, schedules, the setup front ----------------------
+
+SECONDS_TOL = 1e-5
+"""Tolerance on recomputed times, s (plan.json rounds to 1e-6)."""
+
+
+def _setup_times(data: dict, context: CheckContext):
+    """Return the changeover times of the plan's setup table, or None and why not."""
+    from fingerplan.model.setup import SetupTable, SetupTimes, check_turnable
+
+    entry = data.get("setup", {}).get("table")
+    if not isinstance(entry, dict):
+        return None, "the plan's setup table is missing"
+    try:
+        table = SetupTable(
+            blocks=entry["blocks"],
+            operations={k: tuple(v) for k, v in entry["operations"].items()},
+            turnable=tuple(tuple(g) for g in entry.get("turnable", [])),
+            bolt_side=entry.get("bolt_side", "+y"),
+            path=entry.get("file", ""),
+        )
+        check_turnable(context.kit, table.turnable)
+    except (KeyError, TypeError, AttributeError) as error:
+        return None, f"the setup table is malformed ({error})"
+    except FingerplanError as error:
+        return None, f"the setup table is refused: {error.message}"
+    return SetupTimes(context.kit, table), ""
+
+
+def _middle(config: dict) -> tuple:
+    return tuple(config["right"][1:-1])
+
+
+def _same_time(change, entry: dict, what: str) -> list:
+    problems = []
+    if abs(float(entry.get("time", -1.0)) - change.seconds) > SECONDS_TOL:
+        problems.append(
+            f"{what} takes {change.seconds:.6f} s by the setup table, the plan says "
+            f"{entry.get('time')}"
+        )
+    if dict(entry.get("operations", {})) != dict(change.operations):
+        problems.append(f"{what}: its operations are not those the setup table gives")
+    return problems
+
+
+def _check_configuration_setup(config: dict, context: CheckContext) -> list:
+    times, why = _setup_times(context.plan, context)
+    if times is None:
+        return [why]
+    setup = config["setup"]
+    problems = _same_time(times.build(_middle(config)), setup.get("build", {}), "its build")
+    order = [c["id"] for c in context.plan["configurations"]]
+    k = order.index(config["id"])
+    change = setup.get("changeover")
+    if k == 0:
+        if change is not None:
+            problems.append("the first configuration has a changeover")
+        return problems
+    previous = context.plan["configurations"][k - 1]
+    if change is None or change.get("from") != previous["id"]:
+        return [*problems, f"its changeover is not from {previous['id']}, the one before it"]
+    expected = times.changeover(_middle(previous), _middle(config))
+    problems += _same_time(expected, change, f"the changeover from {previous['id']}")
+    steps = [(s.get("finger"), s.get("operation"), s.get("module")) for s in change["steps"]]
+    if steps != [(s.finger, s.operation, s.module) for s in expected.steps]:
+        problems.append(f"the changeover from {previous['id']}: its steps differ")
+    return problems
+
+
+def _check_plan_setup(data: dict, context: CheckContext) -> list:
+    from fingerplan.model.catalog import load_setup
+    from fingerplan.setup_times import ORDER_WEIGHT
+    from fingerplan.solvers.cover import module_changes
+    from fingerplan.solvers.ordering import best_order
+
+    times, why = _setup_times(data, context)
+    if times is None:
+        return [why]
+    setup = data["setup"]
+    problems = []
+    table = setup["table"]
+    file = table.get("file")
+    if file and Path(file).is_file():
+        try:
+            own = load_setup(file)
+        except FingerplanError as error:
+            problems.append(f"its setup file no longer loads: {error}")
+        else:
+            ops = {k: list(v) for k, v in own.operations.items()}
+            if dict(own.blocks) != table["blocks"] or ops != table["operations"]:
+                problems.append(f"the setup table differs from its file {file}")
+    configs = data["configurations"]
+    sequences = [_middle(c) for c in configs]
+    total = sum(
+        times.changeover(a, b).seconds for a, b in zip(sequences, sequences[1:], strict=False)
+    )
+    if abs(total - float(setup.get("time", -1.0))) > SECONDS_TOL * max(1, len(configs)):
+        problems.append(
+            f"setup takes {total:.6f} s by the setup table, the plan says {setup.get('time')}"
+        )
+    if setup.get("changeovers") != max(0, len(configs) - 1):
+        problems.append("the number of changeovers does not match the configurations")
+    if setup.get("order") == "exact" and len(configs) > 1:
+        index = {c["id"]: i for i, c in enumerate(configs)}
+        names = {m: i for i, m in enumerate(context.kit.names)}
+
+        def cost(a, b):
+            sa, sb = sequences[index[a]], sequences[index[b]]
+            ia, ib = tuple(names[m] for m in sa), tuple(names[m] for m in sb)
+            return times.units(sa, sb) * ORDER_WEIGHT + module_changes(ia, ib)
+
+        given = [c["id"] for c in configs]
+        _, best, _ = best_order(given, cost)
+        along = sum(cost(a, b) for a, b in zip(given, given[1:], strict=False))
+        if along != best:
+            problems.append("the setup order is not the one of least setup time")
+    return problems
+
+
+def _check_stock(data: dict, context: CheckContext) -> list:
+    from fingerplan.stock import stock_of
+
+    configs = []
+    for c in data["configurations"]:
+        try:
+            configs.append(Configuration(context.kit, _middle(c)))
+        except FingerplanError:
+            return []  # the configuration itself is reported broken
+    expected = stock_of(context.kit, configs)
+    stock = data["stock"]
+    problems = []
+    given = {e.get("module"): e for e in stock.get("modules", [])}
+    if set(given) != {i.module for i in expected.items}:
+        problems.append("stock: it lists other modules than the configurations use")
+    for item in expected.items:
+        entry = given.get(item.module, {})
+        counts = (entry.get("right"), entry.get("left"), entry.get("total"))
+        if counts != (item.right, item.left, item.total):
+            problems.append(
+                f"stock of {item.module}: right, left, total {counts}, the configurations "
+                f"need {(item.right, item.left, item.total)}"
+            )
+        if entry.get("kit_per_finger") != item.kit or entry.get("enough") != item.enough:
+            problems.append(f"stock of {item.module}: the kit's count is misstated")
+    if expected.cost is None:
+        if "cost" in stock:
+            problems.append("stock: a cost, but the kit has no prices")
+    elif abs(float(stock.get("cost", -1.0)) - expected.cost) > 1e-6 * max(1.0, expected.cost):
+        problems.append(
+            f"stock: the finger set costs {expected.cost:.6f} {expected.currency} by the kit's "
+            f"prices, the plan says {stock.get('cost')}"
+        )
+    return problems
+
+
+def _check_schedule(data: dict, context: CheckContext) -> list:
+    from fingerplan.model import InputError
+    from fingerplan.schedule import cycle_seconds, read_schedule, walk
+
+    times, why = _setup_times(data, context)
+    if times is None:
+        return [why]
+    schedule = data["schedule"]
+    parts = {p["name"]: p for p in data["parts"]}
+    configs = {c["id"]: _middle(c) for c in data["configurations"]}
+    rows = schedule.get("rows", [])
+    problems = []
+    for row in rows:
+        part = parts.get(row.get("part"))
+        where = f"schedule line {row.get('line')}"
+        if part is None:
+            problems.append(f"{where}: {row.get('part')!r} is not a part of the plan")
+            continue
+        if not isinstance(row.get("lot"), int) or row["lot"] < 1:
+            problems.append(f"{where}: lot {row.get('lot')!r} is not a whole number >= 1")
+        gripped = part.get("status") == PartStatus.GRIPPED
+        if row.get("configuration") != (part.get("configuration") if gripped else None):
+            problems.append(f"{where}: {part['name']} is not gripped by {row.get('configuration')}")
+            continue
+        if gripped:
+            cycle = cycle_seconds(context.gripper, part["jaw_x"], part["pre_grasp_jaw_x"])
+            if abs(cycle - float(row.get("cycle_time") or -1.0)) > SECONDS_TOL:
+                problems.append(
+                    f"{where}: the cycle time is {cycle:.6f} s, not {row['cycle_time']}"
+                )
+    if problems:
+        return problems
+    file = schedule.get("file")
+    if schedule.get("ordered") and file and Path(file).is_file():
+        try:
+            given = read_schedule(file, list(parts)).rows
+        except InputError as error:
+            problems.append(f"its schedule file no longer reads: {error}")
+        else:
+            if [(r["part"], r["lot"], r["line"]) for r in rows] != [tuple(g) for g in given]:
+                problems.append("the rows are not the schedule file's, in its order")
+    order = [(k, r["configuration"]) for k, r in enumerate(rows)]
+    expected = walk(times, configs, order)
+    listed = schedule.get("changeovers", [])
+    if [(c.get("row"), c.get("from"), c.get("to")) for c in listed] != [
+        (k, a, b) for k, a, b, _ in expected
+    ]:
+        problems.append("the schedule's changeovers are not those its rows need")
+    else:
+        for c, (_, _, _, change) in zip(listed, expected, strict=True):
+            problems += _same_time(change, c, f"the schedule's changeover {c['from']}->{c['to']}")
+    setup = sum(c.seconds for *_, c in expected)
+    if abs(setup - float(schedule.get("setup_time", -1.0))) > SECONDS_TOL * (1 + len(listed)):
+        problems.append(
+            f"the schedule's setup takes {setup:.6f} s, not {schedule.get('setup_time')}"
+        )
+    gripping = sum(r["lot"] * r["cycle_time"] for r in rows if r.get("cycle_time"))
+    # Each cycle time is rounded to 1e-6 s in plan.json: so may each lot's share be.
+    pieces = sum(r["lot"] for r in rows if isinstance(r.get("lot"), int))
+    if abs(gripping - float(schedule.get("gripping_time", -1.0))) > 1e-6 * (1 + pieces):
+        problems.append("the schedule's gripping time is not the sum of lot times cycle time")
+    first = next((r["configuration"] for r in rows if r["configuration"]), None)
+    build = 0.0 if first is None else times.build(configs[first]).seconds
+    if schedule.get("first") != first or abs(build - schedule.get("build_time", -1.0)) > (
+        SECONDS_TOL
+    ):
+        problems.append("the schedule's first configuration or its build time is misstated")
+    if not schedule.get("ordered"):
+        seen = [c for _, c in order if c is not None]
+        runs = [c for k, c in enumerate(seen) if k == 0 or c != seen[k - 1]]
+        if len(runs) != len(set(runs)):
+            problems.append("a reordered schedule must run each configuration's lots together")
+        elif schedule.get("order") == "exact" and len(runs) > 1:
+            from fingerplan.solvers.ordering import best_order
+
+            _, least, _ = best_order(runs, lambda a, b: times.units(configs[a], configs[b]))
+            along = sum(
+                times.units(configs[a], configs[b]) for a, b in zip(runs, runs[1:], strict=False)
+            )
+            if along != least:
+                problems.append("the reordered schedule is not the one of least setup time")
+    return problems
+
+
+def _check_setup_front(data: dict, context: CheckContext) -> list:
+    from fingerplan.solvers.ordering import best_order
+
+    times, why = _setup_times(data, context)
+    if times is None:
+        return [why]
+    problems = []
+    entry = data["setup_front"]
+    front = entry.get("points", []) if isinstance(entry, dict) else []
+    if not isinstance(entry, dict) or not isinstance(entry.get("complete"), bool):
+        problems.append("the setup front must hold its points and whether it is complete")
+    for k, point in enumerate(front):
+        stacks = [tuple(right[1:-1]) for right in point.get("configurations", [])]
+
+        def units(a, b, stacks=stacks):
+            return times.units(stacks[a], stacks[b])
+
+        order, _, _ = best_order(range(len(stacks)), units)
+        along = sum(
+            times.changeover(a, b).seconds for a, b in zip(stacks, stacks[1:], strict=False)
+        )
+        least = sum(
+            times.changeover(stacks[a], stacks[b]).seconds
+            for a, b in zip(order, order[1:], strict=False)
+        )
+        if abs(along - float(point.get("setup_time", -1))) > SECONDS_TOL * 10:
+            problems.append(f"setup front point {k}: its setup time is not that of its order")
+        if along > least + SECONDS_TOL * 10:
+            problems.append(
+                f"setup front point {k}: its configurations set up quicker in another order"
+            )
+    for a, b in zip(front, front[1:], strict=False):
+        rising = (a["gripped"], a["utility"]) < (b["gripped"], b["utility"])
+        if not (a["setup_time"] < b["setup_time"] and rising):
+            problems.append("the setup front is not ordered by setup time with rising utility")
+            break
+    return problems
+
+
+CONFIGURATION_CHECKS["setup"] = _check_configuration_setup
+PLAN_CHECKS["setup"] = _check_plan_setup
+PLAN_CHECKS["stock"] = _check_stock
+PLAN_CHECKS["schedule"] = _check_schedule
+PLAN_CHECKS["setup_front"] = _check_setup_front

@@ -27,6 +27,8 @@ def plan_family(
     solver_progress=None,
     model: str = "auto",
     stop: StopRequest | None = None,
+    setup=None,
+    setup_front: bool = False,
     simulation_progress=None,
 ) -> Plan:
     """Plan the fewest finger configurations that grip a part family with the best utility.
@@ -54,6 +56,12 @@ def plan_family(
     stop : StopRequest, optional
         Once requested (the command line's Ctrl-C), the run finishes with what it has: the
         best plan found so far, marked ``interrupted``.
+    setup : str, Path or SetupTable, optional
+        MTM setup times to use instead of the kit's ``[setup]`` table (a TOML file with a
+        ``[setup]`` table).
+    setup_front : bool
+        Also solve the front of total utility against setup time (a quarter of the time
+        limit, at least 5 s; where the kit has a setup table).
     simulation_progress : callable, optional
         ``simulation_progress(outcome)`` as each gripped part's simulation finishes
         (``settings.simulate`` other than ``"off"``).
@@ -63,14 +71,15 @@ def plan_family(
     Plan
         Every part is accounted for: gripped, ungrippable (with reasons) or failed.
     """
-    problem = Problem.build(gripper, kit, settings, model)
+    problem = Problem.build(gripper, kit, settings, model, setup=setup)
     prepared = prepare(
         problem, parts, executor=executor, poses=poses, stop=stop, progress=progress
     )
+    goal = Cover(setup_front=setup_front)
     return plan(
         problem,
         prepared,
-        Cover(),
+        goal,
         stop=stop,
         solver_progress=solver_progress,
         simulation_progress=simulation_progress,

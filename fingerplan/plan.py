@@ -27,9 +27,12 @@ import numpy as np
 
 from fingerplan import __version__
 from fingerplan.geometry.kinematics import Chains
+from fingerplan.model.setup import TMU_SECONDS
 from fingerplan.quality import holding_model
 from fingerplan.results import (
     Grip,
+    Insert,
+    InsertDesign,
     Objective,
     ParetoPoint,
     PartOutcome,
@@ -63,6 +66,9 @@ __all__ = [
     "kit_json",
     "utility_dict",
     "record_json",
+    "inserts_json",
+    "changeover_json",
+    "setup_table_json",
 ]
 
 SCHEMA = 1
@@ -336,8 +342,66 @@ def gripper_json(g) -> dict:
     }
 
 
-PLAN_RESULTS: dict[str, Callable[[Any], dict]] = {}
-"""Optional per-plan results (stock, cost): :class:`Plan` field -> plan.json fields."""
+def _served_json(s) -> dict:
+    return {
+        "part": s.part,
+        "tip_to_gripper": rounded(s.tip_to_gripper),
+        "jaw_x": round(float(s.jaw_x), DIGITS),
+        "pre_grasp_jaw_x": round(float(s.pre_grasp_jaw_x), DIGITS),
+        "depth": round(float(s.depth), DIGITS),
+        "contact_area": round(float(s.contact_area), 3),
+        "contacts": [
+            {"point": rounded(p), "normal": rounded(n)}
+            for p, n in zip(s.contact_points, s.contact_normals, strict=True)
+        ],
+        **s.quality.to_dict(),
+    }
+
+
+def _insert_json(insert: Insert) -> dict:
+    return {
+        "id": insert.id,
+        "pair": insert.pair,
+        "configuration": insert.configuration,
+        "finger": insert.finger,
+        "file": insert.file,
+        "frame": "the fingertip's frame A, mm",
+        "volume": round(insert.volume, 3),
+        "mass": round(insert.mass, 9),
+        "watertight": bool(insert.mesh.is_watertight),
+        "insert_to_tip": rounded(insert.insert_to_tip),
+        "parts": list(insert.parts),
+        "served": [_served_json(s) for s in insert.served],
+    }
+
+
+def inserts_json(design: InsertDesign) -> dict:
+    """Return a plan's inserts as plan.json fields: inserts, insert_parts, insert_groups.
+
+    ``inserts`` has one entry per finger's insert (its STL file in the fingertip's frame,
+    volume, mass, and per part it serves its 4 x 4 pose in G at that part's grasp, jaw
+    positions, depth, contact area and contacts, and the insert grasp's quality);
+    ``insert_parts`` says for every part whether an insert holds it or it keeps its pads
+    (and why); ``insert_groups`` the insert pairs per configuration.
+    """
+    return {
+        "inserts": [_insert_json(i) for i in design.inserts],
+        "insert_parts": [
+            {
+                "part": name,
+                "status": o.status,
+                "configuration": o.configuration,
+                "pair": o.pair,
+                "reason": o.reason,
+            }
+            for name, o in design.parts.items()
+        ],
+        "insert_groups": {k: dict(v) for k, v in design.groups.items()},
+    }
+
+
+PLAN_RESULTS: dict[str, Callable[[Any], dict]] = {"inserts": inserts_json}
+"""Optional per-plan results (inserts, stock, cost): :class:`Plan` field -> plan.json fields."""
 
 
 def plan_dict(plan: Plan, timings: bool = True) -> dict:
@@ -373,3 +437,154 @@ def plan_dict(plan: Plan, timings: bool = True) -> dict:
         if value is not None:
             out.update(serialise(value))
     return out
+
+
+# -- shop floor: setup times, stock and cost, schedules, the setup front ----------------------
+
+
+def changeover_json(change, steps: bool = True) -> dict:
+    """Return a changeover (or a build) as plan.json holds it: time (s), operations, steps.
+
+    Times are ``time`` in the plan's time unit (s), never ``seconds``: a plan.json written
+    without its timings holds no key of that name.
+    """
+    out: dict[str, Any] = {
+        "time": round(change.seconds, DIGITS),
+        "tmu": round(change.tmu, 4),
+        "operations": dict(change.operations),
+    }
+    if steps:
+        out["steps"] = [_step_json(s) for s in change.steps]
+    return out
+
+
+def _step_json(step) -> dict:
+    out: dict[str, Any] = {
+        "finger": step.finger,
+        "operation": step.operation,
+        "module": step.module,
+    }
+    if step.carried:
+        out["carried"] = list(step.carried)
+    if step.on:
+        out["on"] = step.on
+    if step.becomes:
+        out["becomes"] = step.becomes
+    return out
+
+
+def setup_table_json(table) -> dict:
+    """Return a setup table: every MTM block's TMU and each operation's blocks."""
+    return {
+        "file": table.path,
+        "source": table.source,
+        "assumed": list(table.assumed),
+        "s_per_tmu": TMU_SECONDS,
+        "blocks": {code: tmu for code, tmu in table.blocks.items()},
+        "operations": {op: list(codes) for op, codes in table.operations.items()},
+        "turnable": [list(g) for g in table.turnable],
+        "bolt_side": table.bolt_side,
+    }
+
+
+def _configuration_setup_json(setup) -> dict:
+    change = None
+    if setup.changeover is not None:
+        change = {"from": setup.previous, **changeover_json(setup.changeover)}
+    return {"setup": {"build": changeover_json(setup.build, steps=False), "changeover": change}}
+
+
+def _plan_setup_json(setup) -> dict:
+    return {
+        "setup": {
+            "time": round(setup.seconds, DIGITS),
+            "tmu": round(setup.tmu, 4),
+            "changeovers": setup.changeovers,
+            "order": "exact" if setup.exact else "greedy",
+            "table": setup_table_json(setup.table),
+        }
+    }
+
+
+def _stock_json(stock) -> dict:
+    items = []
+    for item in stock.items:
+        entry: dict[str, Any] = {
+            "module": item.module,
+            "right": item.right,
+            "left": item.left,
+            "total": item.total,
+            "kit_per_finger": item.kit,
+            "enough": item.enough,
+        }
+        if item.price is not None:
+            entry["price"] = item.price
+        items.append(entry)
+    out: dict[str, Any] = {"modules": items}
+    if stock.cost is not None:
+        out.update(currency=stock.currency, cost=round(stock.cost, DIGITS))
+        out["unpriced"] = list(stock.unpriced)
+    return {"stock": out}
+
+
+def _schedule_json(schedule) -> dict:
+    rows = []
+    for row in schedule.rows:
+        cycle = None if row.cycle_seconds is None else round(row.cycle_seconds, DIGITS)
+        rows.append(
+            {
+                "part": row.part,
+                "lot": row.lot,
+                "line": row.line,
+                "configuration": row.configuration,
+                "cycle_time": cycle,
+            }
+        )
+    changes = [
+        {
+            "row": c.row,
+            "from": c.source,
+            "to": c.target,
+            **changeover_json(c.changeover, steps=False),
+        }
+        for c in schedule.changeovers
+    ]
+    return {
+        "schedule": {
+            "file": schedule.file,
+            "ordered": schedule.ordered,
+            "order": "given" if schedule.ordered else ("exact" if schedule.exact else "greedy"),
+            "rows": rows,
+            "first": schedule.first,
+            "build_time": round(schedule.build_seconds, DIGITS),
+            "changeovers": changes,
+            "setup_time": round(schedule.setup_seconds, DIGITS),
+            "gripping_time": round(schedule.gripping_seconds, DIGITS),
+        }
+    }
+
+
+def _setup_front_json(front) -> dict:
+    return {
+        "setup_front": {
+            "complete": front.complete,
+            "points": [
+                {
+                    "setup_time": round(p.setup_seconds, DIGITS),
+                    "gripped": p.gripped,
+                    "utility": round(p.utility, DIGITS),
+                    "configurations": [list(c) for c in p.configurations],
+                    "status": str(p.status),
+                    "plan": p.plan,
+                }
+                for p in front.points
+            ],
+        }
+    }
+
+
+CONFIGURATION_RESULTS["setup"] = _configuration_setup_json
+PLAN_RESULTS["setup"] = _plan_setup_json
+PLAN_RESULTS["setup_front"] = _setup_front_json
+PLAN_RESULTS["stock"] = _stock_json
+PLAN_RESULTS["schedule"] = _schedule_json

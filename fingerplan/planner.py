@@ -129,13 +129,17 @@ class Problem:
         settings: Settings | None = None,
         model: str = "auto",
         verifiers: Sequence[VerifierFactory] = VERIFIERS,
+        setup=None,
     ) -> Problem:
         """Load the gripper and kit (names, TOML paths or records) and decide the path.
 
         On the enumeration path every sequence is enumerated and checked here (cached per
-        kit and gripper within a process).
+        kit and gripper within a process). ``setup`` (a TOML path with a ``[setup]`` table,
+        or a :class:`~fingerplan.model.setup.SetupTable`) replaces the kit's setup times.
         """
-        gripper, kit = load_gripper(gripper), load_kit(kit)
+        from fingerplan.setup_times import with_table
+
+        gripper, kit = load_gripper(gripper), with_table(load_kit(kit), setup)
         path = choose_model(kit, model)
         config_set = configurations(kit, gripper) if path == "enumerate" else None
         settings = settings or Settings()
@@ -329,9 +333,12 @@ class Cover:
     ----------
     pareto : bool
         Also solve the Pareto front (best utility with 1, 2, ... configurations).
+    setup_front : bool
+        Also solve the front of utility against setup time (kits with a setup table).
     """
 
     pareto: bool = True
+    setup_front: bool = False
 
     def run(self, problem: Problem, prepared: Prepared, stop, solver_progress) -> Plan:
         """Solve the verified cover on the problem's path; see :func:`plan`."""
@@ -339,6 +346,7 @@ class Cover:
 
         common: dict[str, Any] = dict(
             pareto=self.pareto,
+            setup_front=self.setup_front,
             stop=stop,
             solver_progress=solver_progress,
             verifiers=problem.verifiers,
@@ -383,9 +391,7 @@ class Rank:
         independent = config_set.checks.counts()
         t = time.perf_counter()
         if cand is not None:
-            pool = CandidatePool(
-                [stage], [cand], chains, problem.gripper, problem.settings
-            )
+            pool = CandidatePool([stage], [cand], chains, problem.gripper, problem.settings)
             ranked, dependent = rank_configurations(
                 stage, cand, chains, VerifierChain(pool, problem.verifiers)
             )
@@ -444,23 +450,30 @@ def plan(
     """
     result = goal.run(problem, prepared, stop, solver_progress)
     if isinstance(result, Plan):
-        done = _with_file_hashes(result, prepared)
-        timings = {**prepared.timings, **done.timings}
+        from fingerplan.stock import with_stock
+
+        planned: Plan = _with_file_hashes(result, prepared)
+        if problem.settings.inserts != "never":
+            from fingerplan.inserts import plan_inserts
+
+            planned = plan_inserts(planned)
+        timings = {**prepared.timings, **planned.timings}
         if problem.settings.simulate != "off" and not (stop is not None and stop.requested):
             from fingerplan.simulate import simulate_planned
 
             t = time.perf_counter()
-            done = simulate_planned(
-                done,
+            planned = simulate_planned(
+                planned,
                 executor=prepared.executor,
-                meshes=_meshes_in_memory(done, prepared),
+                meshes=_meshes_in_memory(planned, prepared),
                 stop=stop,
                 progress=simulation_progress,
             )
             timings["simulate_plan"] = time.perf_counter() - t
         timings["total"] = time.perf_counter() - prepared.started
-        interrupted = done.interrupted or (stop is not None and stop.requested)
-        result = replace(done, timings=timings, interrupted=interrupted)  # type: ignore[assignment]
+        interrupted = planned.interrupted or (stop is not None and stop.requested)
+        result = replace(planned, timings=timings, interrupted=interrupted)  # type: ignore[assignment]
+        result = with_stock(result)  # type: ignore[assignment]
     return result
 
 

@@ -13,9 +13,15 @@ from dataclasses import dataclass, field
 from .errors import InputError
 from .utility import DEFAULT_WEIGHTS, Weights
 
-__all__ = ["SIMULATE", "Settings", "UNITS_TO_MM"]
+__all__ = ["GRIPS", "INSERT_MODES", "SIMULATE", "Settings", "UNITS_TO_MM"]
 
 UNITS_TO_MM = {"mm": 1.0, "cm": 10.0, "m": 1000.0, "in": 25.4}
+
+INSERT_MODES = ("never", "where-needed", "always")
+"""When a plan gets fingertip inserts shaped to its parts (``Settings.inserts``)."""
+
+GRIPS = ("outside", "inside", "both")
+"""Grips a run may plan: outside (the paper's), inside (pads facing outwards), or both."""
 
 SIMULATE = ("off", "verify", "reject")
 """What a plan does with physics: nothing; simulate the final plan's grasps; also cut the
@@ -46,6 +52,11 @@ class Settings:
         Gap between the part's top and the gripper housing, mm.
     contact_tolerance : float
         Depth by which the pads may touch the part's surface without counting as a
+        collision (tessellation noise), mm; a pad touches the part wherever the part's
+        surface comes within it of the pad's plane.
+    grip : str
+        ``"outside"`` (pads pressing inwards on the part, the paper's grasps), ``"inside"``
+        (pads pressing outwards between inner walls, jaws opening to grip) or ``"both"``.
         collision (tessellation noise), mm.
     part_clearance : float
         Gap every finger face other than the pads keeps to the part, at the grasp and
@@ -72,6 +83,13 @@ class Settings:
         (the measured error is reported with the part's repairs).
     max_load_faces : int
         A part mesh with more faces is refused before it is parsed (memory cap).
+    inserts : {"never", "where-needed", "always"}
+        Fingertip inserts shaped to the parts: never (the pads alone, as in the paper),
+        where the pads hold a part weakly (see ``insert_margin``), or for every
+        configuration's parts.
+    insert_margin : float
+        With ``where-needed``, a part gets an insert when its pad grasp needs more than this
+        share of the gripper's largest force.
     simulate : {"off", "verify", "reject"}
         ``verify``: every gripped part of the final plan is simulated in MuJoCo through the
         standard cases (its ``simulation`` in plan.json and the report); ``reject``: also
@@ -89,6 +107,7 @@ class Settings:
     table_clearance: float = 1.0
     housing_clearance: float = 1.0
     contact_tolerance: float = 0.1
+    grip: str = "outside"
     part_clearance: float = 0.5
     soft_contact_radius: float = 1.0
     torsional_mu: float | None = None
@@ -99,6 +118,8 @@ class Settings:
     seed: int = 0
     max_faces: int = 200_000
     max_load_faces: int = 5_000_000
+    inserts: str = "never"
+    insert_margin: float = 0.5
     simulate: str = "off"
 
     def __post_init__(self):
@@ -126,8 +147,15 @@ class Settings:
                 or (value == 0 and name in ("density", "time_limit"))
             ):
                 raise InputError(f"{name} must be a finite positive number, got {value!r}", name)
-        if self.contact_tolerance < 0 or not math.isfinite(self.contact_tolerance):
+        if (
+            isinstance(self.contact_tolerance, bool)
+            or not isinstance(self.contact_tolerance, (int, float))
+            or self.contact_tolerance < 0
+            or not math.isfinite(self.contact_tolerance)
+        ):
             raise InputError("contact_tolerance must be >= 0", "contact_tolerance")
+        if self.grip not in GRIPS:
+            raise InputError(f"grip must be one of {', '.join(GRIPS)}, got {self.grip!r}", "grip")
         if self.torsional_mu is not None and (
             isinstance(self.torsional_mu, bool)
             or not isinstance(self.torsional_mu, (int, float))
@@ -155,6 +183,20 @@ class Settings:
             raise InputError(
                 f"max_configs must be an integer >= 1, got {self.max_configs!r}", "max_configs"
             )
+        if self.inserts not in INSERT_MODES:
+            raise InputError(
+                f"inserts must be one of {', '.join(INSERT_MODES)}, got {self.inserts!r}",
+                "inserts",
+            )
+        margin = self.insert_margin
+        if (
+            isinstance(margin, bool)
+            or not isinstance(margin, (int, float))
+            or not (0 < margin <= 1)
+        ):
+            raise InputError(
+                f"insert_margin must be a number in (0, 1], got {margin!r}", "insert_margin"
+            )
         if not isinstance(self.weights, Weights):
             object.__setattr__(self, "weights", Weights(self.weights))
         if self.simulate not in SIMULATE:
@@ -173,9 +215,16 @@ class Settings:
         return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict:
-        """Return the settings as a JSON-ready dict."""
+        """Return the settings as a JSON-ready dict.
+
+        Without inserts (``inserts="never"``) the insert settings are left out, and without
+        simulation (``simulate="off"``) ``simulate``, so that such a plan's settings read as
+        they did before inserts and simulation existed.
+        """
         out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
         out["weights"] = dict(self.weights.values)
+        if self.inserts == "never":
+            del out["inserts"], out["insert_margin"]
         if self.simulate == "off":
             del out["simulate"]  # plans without physics read as they always have
         return out

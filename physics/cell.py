@@ -44,8 +44,8 @@ class CellError(InputError):
     Attributes
     ----------
     reason : str
-        Short code: ``"not_gripped"``, ``"bad_entry"``, ``"file_missing"``,
-        ``"file_changed"``, ``"unreadable"``, ``"kit"``.
+        Short code: ``"not_gripped"``, ``"bad_entry"``, ``"inside_grip"``,
+        ``"file_missing"``, ``"file_changed"``, ``"unreadable"``, ``"kit"``.
     """
 
     def __init__(self, reason: str, message: str, where: str | None = None):
@@ -215,6 +215,18 @@ def contact_planes(points, normals) -> np.ndarray:
     return np.array(planes, dtype=float).reshape(-1, 2, 3)
 
 
+def _inside_grip(grasp: dict, part_to_gripper: np.ndarray) -> bool:
+    """Return whether a grasp is an inside grip (its pads pressing outwards).
+
+    The right pad's contact normal (into the part) then points along +x in G.
+    """
+    try:
+        normal = np.asarray(grasp["normals"], dtype=float).reshape(2, 3)[0]
+    except (KeyError, TypeError, ValueError):
+        return False
+    return bool((part_to_gripper[:3, :3] @ normal)[0] > 0)
+
+
 def _entry(plan: dict, part) -> dict:
     if isinstance(part, dict):
         return part
@@ -312,6 +324,13 @@ def read_cell(plan: dict, part, *, kit=None, meshes=None) -> Cell:
         raise CellError("bad_entry", f"plan.json lacks or garbles {error}", where) from None
     if not np.all(np.isfinite(part_to_gripper)) or mass <= 0 or not np.isfinite(required):
         raise CellError("bad_entry", "non-finite transform, mass or required force", where)
+    if _inside_grip(grasp, part_to_gripper):
+        raise CellError(
+            "inside_grip",
+            "an inside grip (pads pressing outwards) is not simulated: the model closes the "
+            "jaws onto the part",
+            where,
+        )
     kit = kit or _kit(plan, where)
     pads = _pad_boxes(kit, modules["right"], jaw_x, where)
     path = str(entry.get("file") or "")
