@@ -1,7 +1,7 @@
 """Benchmark: simulating planned grasps in MuJoCo (time per case, plan on 2 workers, shares).
 
 Plans the paper's 35-part spectrum with the SCHUNK EGL 90 and the real parts of
-``../shared/parts/real/`` that load today, then simulates every gripped part through the
+``tests/data/real/`` (else ``../shared/parts/real/``), then simulates every gripped part through the
 standard cases (nominal force, required force, half friction, six placement errors):
 
 * the time per part per case (target <= 2 s on 2 cores) and the decomposition time, from a
@@ -45,7 +45,9 @@ from fingerplan.model import Settings
 from fingerplan.physics.cases import threshold_force
 from fingerplan.simulate import simulate_plan
 
-REAL = Path(__file__).resolve().parents[2] / "shared" / "parts" / "real"
+REAL = Path(__file__).resolve().parents[1] / "tests" / "data" / "real"
+if not REAL.is_dir():
+    REAL = Path(__file__).resolve().parents[2] / "shared" / "parts" / "real"
 if not REAL.is_dir():
     REAL = Path("/work/shared/parts/real")
 
