@@ -25,6 +25,7 @@ COMMANDS = {
     "grasps": "find where a part can be gripped, and how well",
     "plan": "plan the fewest configurations that grip a part family",
     "whatif": "compare changed kits on a part family",
+    "kit-design": "choose the kit (module counts and lengths) for a part family",
     "check": "re-check a plan.json without the optimiser",
     "inserts": "shape the fingertip inserts of a plan.json to its parts",
     "simulate": "simulate a plan's grasps in MuJoCo",
@@ -660,6 +661,166 @@ def cmd_whatif(args) -> int:
     return EXIT_OK
 
 
+# -- kit-design -----------------------------------------------------------------------------
+
+
+def cmd_kit_design(args) -> int:
+    """Design the kit for a part family: counts (and lengths) chosen by the optimiser."""
+    from fingerplan.design_space import Bounds
+    from fingerplan.kitdesign import design_kit
+    from fingerplan.stop import stopping_on_sigint
+
+    bounds = Bounds(
+        max_count=args.max_count,
+        min_count=args.min_count,
+        lengths=args.lengths,
+        prices=args.prices,
+    )
+    settings = _settings(args)
+    quiet = _quiet(args)
+
+    def step(text):
+        if not quiet:
+            sys.stderr.write(f"kit-design: {text}\n")
+
+    with stopping_on_sigint() as stop:
+        design = design_kit(
+            args.parts,
+            args.gripper,
+            args.from_kit,
+            bounds,
+            settings,
+            weights=args.objective,
+            executor=args.executor,
+            stop=stop,
+            step=step,
+            fronts=not args.no_fronts,
+        )
+    data = design.to_dict()
+    written = design.write(args.out, renders=not args.no_render) if args.out else None
+    if args.json:
+        from fingerplan.outputs import atomic_write
+
+        text = json.dumps(data, indent=2) + "\n"
+        if args.json == "-":
+            sys.stdout.write(text)
+        else:
+            atomic_write(args.json, text)
+    if args.json != "-":
+        _print_design(data)
+        if written:
+            print(
+                f"wrote {written['kit']}, {written['design']}, {written['report']} and "
+                f"{len(written['plans'])} plan file(s)"
+            )
+    missed = [p for p in design.plan.parts if p.status != "gripped"]
+    unfinished = design.status != "OPTIMAL" or design.plan.interrupted
+    return EXIT_PARTIAL if missed or unfinished else EXIT_OK
+
+
+def _print_design(data) -> None:
+    design, start = data["design"], data["starting_kit"]
+    unit = data["currency"]
+    table = _table(
+        f"kit design: {data['status']} ({data['objective']})",
+        ("kit", "modules per finger", "cost", "gripped", "configurations", "utility"),
+        right=("cost", "gripped", "configurations", "utility"),
+    )
+    for label, entry in ((data["space"]["starting_kit"], start), ("designed", design)):
+        counts = ", ".join(f"{n} x{c}" for n, c in entry["counts"].items() if c) or "none"
+        table.add_row(
+            label,
+            counts,
+            f"{entry['cost']:g} {unit}",
+            str(entry["gripped"]),
+            str(entry["configurations"]),
+            f"{entry['utility']:.2f}",
+        )
+    console = _console()
+    console.print(table)
+    for label in design["plan"]:
+        console.print(f"  configuration {label}")
+    if data["fronts"]:
+        front = _table(
+            "fronts",
+            ("front", "limit", "cost", "configurations", "utility", "status", "counts"),
+            right=("limit", "cost", "configurations", "utility"),
+        )
+        for point in data["fronts"]:
+            counts = ", ".join(f"{n} x{c}" for n, c in point["counts"].items() if c)
+            front.add_row(
+                point["front"],
+                f"{point['limit']:g}",
+                f"{point['cost']:g}",
+                str(point["configurations"]),
+                f"{point['utility']:.2f}",
+                point["status"],
+                counts,
+            )
+        console.print(front)
+    bounds = data["bounds"]
+    console.print(
+        f"proven over every kit of the space ({data['space']['designs']:,} count vectors): "
+        f"gripped <= {bounds['gripped_at_most']}, configurations >= "
+        f"{bounds['configurations_at_least']}, every kit of cost <= "
+        f"{bounds['exact_up_to_cost']:g} modelled exactly"
+    )
+    for note in data["notes"]:
+        console.print(f"note: {note}")
+
+
+def _fill_kit_design(p) -> None:
+    """Add the options of ``kit-design`` to its parser."""
+    from fingerplan.model.catalog import DEFAULT_GRIPPER, DEFAULT_KIT
+    from fingerplan.model.settings import DESIGN_TIME_LIMIT
+
+    p.add_argument("parts", nargs="+", metavar="PART", help="part files")
+    p.add_argument("--gripper", default=DEFAULT_GRIPPER, help="gripper name or .toml path")
+    p.add_argument(
+        "--from",
+        dest="from_kit",
+        default=DEFAULT_KIT,
+        metavar="KIT",
+        help="the starting kit (its module types, base and fingertip): name or .toml path",
+    )
+    p.add_argument(
+        "--max-count",
+        default=None,
+        metavar="N[,M=N...]",
+        help="most of each module per finger (default 4); M=N for one module",
+    )
+    p.add_argument(
+        "--min-count", default=None, metavar="N[,M=N...]", help="least of each module (default 0)"
+    )
+    p.add_argument(
+        "--lengths",
+        default=None,
+        metavar="[M=]L,L,...",
+        help="standard lengths of the straight modules, mm (M: the module they copy)",
+    )
+    p.add_argument("--prices", default=None, metavar="M=P,...", help="prices the kit lacks")
+    p.add_argument(
+        "--objective",
+        default=None,
+        metavar="TERM=W,...",
+        help="weights of gripped, configurations, cost, utility (default: lexicographic)",
+    )
+    _add_part_options(p)
+    p.add_argument("--top", type=int, default=_defaults().top_grasps, help="grasps kept per part")
+    p.add_argument("--weights", default=None, help="utility weights, e.g. projection=0.3,...")
+    p.add_argument(
+        "--max-configs", type=int, default=_defaults().max_configs, help="at most this many"
+    )
+    _add_solver_options(p, f"seconds for the whole design (default {DESIGN_TIME_LIMIT:g})")
+    p.set_defaults(time_limit=DESIGN_TIME_LIMIT)
+    p.add_argument("--executor", default="local", help="where parts are prepared")
+    p.add_argument("--out", metavar="DIR", help="write kit.toml, design.json, plan.json, report")
+    p.add_argument("--json", metavar="FILE", help="write design.json there ('-': stdout)")
+    p.add_argument("--no-render", action="store_true", help="skip the 3-D renders")
+    p.add_argument("--no-fronts", action="store_true", help="skip the cost fronts")
+    p.set_defaults(func=cmd_kit_design)
+
+
 # -- check ----------------------------------------------------------------------------------
 
 
@@ -896,6 +1057,8 @@ def _fill(name: str, p) -> None:
         )
         p.add_argument("--json", action="store_true", help="print JSON")
         p.set_defaults(func=cmd_whatif)
+    elif name == "kit-design":
+        _fill_kit_design(p)
     elif name == "check":
         p.add_argument("plan", help="a plan.json file")
         p.add_argument("--json", action="store_true", help="print JSON")

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from .errors import InputError
 from .utility import DEFAULT_WEIGHTS, Weights
 
-__all__ = ["GRIPS", "INSERT_MODES", "SIMULATE", "Settings", "UNITS_TO_MM"]
+__all__ = ["DESIGN_TIME_LIMIT", "GRIPS", "INSERT_MODES", "SIMULATE", "Settings", "UNITS_TO_MM"]
 
 UNITS_TO_MM = {"mm": 1.0, "cm": 10.0, "m": 1000.0, "in": 25.4}
 
@@ -26,6 +26,9 @@ GRIPS = ("outside", "inside", "both")
 SIMULATE = ("off", "verify", "reject")
 """What a plan does with physics: nothing; simulate the final plan's grasps; also cut the
 candidates whose nominal simulation does not hold."""
+
+DESIGN_TIME_LIMIT = 300.0
+"""Seconds for a whole kit design (``fingerplan kit-design``), unless given."""
 
 
 @dataclass(frozen=True, eq=False, slots=True)
