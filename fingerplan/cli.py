@@ -264,6 +264,9 @@ def _settings(args):
     weights = getattr(args, "weights", None)
     if weights is not None:
         given["weights"] = Weights.parse(weights)
+    simulate = getattr(args, "simulate", None)
+    if simulate is not None:
+        given["simulate"] = simulate
     return _defaults().replace(**given)
 
 
@@ -339,6 +342,11 @@ class _Progress:
     def solver(self, stage, objective, bound):
         if self.bar:
             self.bar.update(self.task, description=f"optimising: {stage} {objective:g}")
+
+    def simulated(self, *_):
+        if self.bar:
+            self.simulations = getattr(self, "simulations", 0) + 1
+            self.bar.update(self.task, description=f"simulated {self.simulations} grasp(s)")
 
 
 # -- grasps ---------------------------------------------------------------------------------
@@ -515,6 +523,7 @@ def cmd_plan(args) -> int:
             poses=None if pose is None else [pose] * len(args.parts),
             split=args.split,
             pose_index=_pose_index(args),
+            simulation_progress=bar.simulated,
         )
     if schedule is not None:
         from fingerplan.schedule import plan_schedule
@@ -547,7 +556,34 @@ def cmd_plan(args) -> int:
         )
     missed = [p for p in plan.parts if p.status != "gripped"]
     unfinished = plan.interrupted or plan.status not in ("OPTIMAL", "EMPTY")
-    return EXIT_PARTIAL if missed or unfinished else EXIT_OK
+    return EXIT_PARTIAL if missed or unfinished or _simulation_failed(plan) else EXIT_OK
+
+
+def _simulation_failed(plan) -> bool:
+    """Whether a gripped part's simulation could not run or went unstable."""
+    if not any(p.simulation is not None for p in plan.parts):
+        return False
+    from fingerplan.simulate import failed_parts
+
+    records = {p.name: p.simulation for p in plan.parts if p.simulation is not None}
+    return bool(failed_parts(records))
+
+
+def _print_simulation_summary(console, plan) -> None:
+    """One line of verdicts per plan, and a line per part that does not hold."""
+    records = [p for p in plan.parts if p.simulation is not None]
+    if not records:
+        return
+    counts: dict = {}
+    for p in records:
+        counts[p.simulation.verdict] = counts.get(p.simulation.verdict, 0) + 1
+    text = ", ".join(f"{n} {v}" for v, n in sorted(counts.items()))
+    console.print(f"  simulated at the gripper's force ({plan.gripper.force_max:g} N): {text}")
+    for p in records:
+        sim = p.simulation
+        if sim.verdict != "holds":
+            why = sim.reason or next((c.reason for c in sim.cases if c.name == "nominal"), "")
+            console.print(f"  [yellow]{p.name}[/]: {sim.verdict} in simulation: {why}")
 
 
 def _setup_table(args):
@@ -595,6 +631,7 @@ def _print_plan_summary(plans) -> None:
         for p in plan.parts:
             if p.status != "gripped":
                 console.print(f"  [yellow]{p.name}[/]: {p.status}: {p.reason}")
+        _print_simulation_summary(console, plan)
         if plan.stock is not None:
             held = ", ".join(f"{i.module} {i.total}" for i in plan.stock.items)
             cost = ""
@@ -1082,6 +1119,15 @@ def _fill(name: str, p) -> None:
     elif name == "plan":
         p.add_argument("parts", nargs="+", metavar="PART", help="part files")
         _add_plan_options(p)
+        from fingerplan.model.settings import SIMULATE
+
+        p.add_argument(
+            "--simulate",
+            default=_defaults().simulate,
+            choices=list(SIMULATE),
+            help="simulate the plan's grasps in MuJoCo (verify), and also cut the candidates "
+            "that slip or drop at the gripper's force (reject)",
+        )
         p.add_argument("--rank", action="store_true", help="rank every configuration for each part")
         _add_pose_option(p, "every part's resting pose")
         _add_split_option(p)

@@ -31,6 +31,7 @@ def plan_family(
     setup_front: bool = False,
     split: bool = False,
     pose_index: int | None = None,
+    simulation_progress=None,
 ) -> Plan:
     """Plan the fewest finger configurations that grip a part family with the best utility.
 
@@ -69,6 +70,9 @@ def plan_family(
     pose_index : int, optional
         Rest every part in its stable pose of this number (0: the most stable); a part
         without one fails alone. ``settings.poses`` > 1 lets the cover choose instead.
+    simulation_progress : callable, optional
+        ``simulation_progress(outcome)`` as each gripped part's simulation finishes
+        (``settings.simulate`` other than ``"off"``).
 
     Returns
     -------
@@ -87,4 +91,11 @@ def plan_family(
         pose_index=pose_index,
     )
     goal = Cover(setup_front=setup_front)
-    return plan(problem, prepared, goal, stop=stop, solver_progress=solver_progress)
+    return plan(
+        problem,
+        prepared,
+        goal,
+        stop=stop,
+        solver_progress=solver_progress,
+        simulation_progress=simulation_progress,
+    )

@@ -134,6 +134,8 @@ class PartGrasps:
     stable_poses : tuple of Pose
         Every stable pose of the part, most stable first, when asked for
         (:func:`grasp_stage` with ``all_poses``); empty otherwise.
+    file_sha256 : str
+        sha256 of the bytes the part was read from (set by the planner; ``""`` unknown).
     """
 
     name: str
@@ -156,6 +158,7 @@ class PartGrasps:
     pose_among: int = 0
     alternatives: tuple = ()
     stable_poses: tuple = ()
+    file_sha256: str = ""
 
     @property
     def presentations(self) -> tuple:

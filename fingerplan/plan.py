@@ -64,7 +64,10 @@ __all__ = [
     "grip_json",
     "grasp_json",
     "stable_pose_json",
+    "simulation_json",
     "configuration_json",
+    "gripper_json",
+    "kit_json",
     "utility_dict",
     "design_json",
     "record_json",
@@ -181,18 +184,23 @@ def stable_pose_json(pose: StablePose) -> dict:
             "among": int(pose.among),
         }
     }
+def simulation_json(simulation) -> dict:
+    """Return a part's ``simulation`` entry from its :class:`~.physics.records.PartSimulation`."""
+    return simulation.to_dict()
 
 
 PART_RESULTS: dict[str, Callable[[Any], dict]] = {
     "grip": grip_json,
     "body": lambda body: {"body": int(body)},
     "stable_pose": stable_pose_json,
+    # The hash of the bytes the part was read from ("" when unreadable: null).
+    "file_sha256": lambda digest: {"file_sha256": digest or None},
+    "simulation": lambda simulation: {"simulation": simulation_json(simulation)},
 }
 """Optional per-part results: :class:`PartOutcome` field -> the plan.json fields it adds.
 
 Called only when the field is not None. The grip of a gripped part is written at the top
-level of the part's entry (schema 1); a new result adds its own key, e.g.
-``"simulation": lambda verdict: {"simulation": simulation_json(verdict)}``.
+level of the part's entry (schema 1); the others add their own key.
 """
 
 
@@ -334,6 +342,32 @@ def record_json(record) -> dict:
 # -- the plan ---------------------------------------------------------------------------------
 
 
+def kit_json(kit) -> dict:
+    """Return plan.json's ``kit``: name, file, module counts and mirrors."""
+    return {
+        "name": kit.name,
+        "file": kit.path,
+        "counts": {n: int(c) for n, c in zip(kit.names, kit.counts, strict=True)},
+        "mirrors": {m.name: m.mirror for m in kit.modules},
+    }
+
+
+def gripper_json(g) -> dict:
+    """Return plan.json's ``gripper``: stroke, closed jaw, force, reach, housing."""
+    return {
+        "name": g.name,
+        "file": g.path,
+        "stroke": g.stroke,
+        "jaw_closed_x": g.jaw_closed_x,
+        "force_min": g.force_min,
+        "force_max": g.force_max,
+        "max_finger_length": g.max_finger_length,
+        "projection": {"a": g.projection_a, "b": g.projection_b},
+        "housing": rounded(g.housing),
+        "assumed": list(g.assumed),
+    }
+
+
 def _served_json(s) -> dict:
     return {
         "part": s.part,
@@ -470,32 +504,15 @@ def plan_dict(plan: Plan, timings: bool = True) -> dict:
     timings : bool
         Include wall times (leave out to compare plans byte for byte).
     """
-    kit, g = plan.kit, plan.gripper
     out: dict[str, Any] = {
         "fingerplan": __version__,
         "schema": SCHEMA,
         "units": {"length": "mm", "force": "N", "mass": "kg", "time": "s"},
         "frames": FRAMES,
-        "kit": {
-            "name": kit.name,
-            "file": kit.path,
-            "counts": {n: int(c) for n, c in zip(kit.names, kit.counts, strict=True)},
-            "mirrors": {m.name: m.mirror for m in kit.modules},
-        },
-        "gripper": {
-            "name": g.name,
-            "file": g.path,
-            "stroke": g.stroke,
-            "jaw_closed_x": g.jaw_closed_x,
-            "force_min": g.force_min,
-            "force_max": g.force_max,
-            "max_finger_length": g.max_finger_length,
-            "projection": {"a": g.projection_a, "b": g.projection_b},
-            "housing": rounded(g.housing),
-            "assumed": list(g.assumed),
-        },
+        "kit": kit_json(plan.kit),
+        "gripper": gripper_json(plan.gripper),
         "settings": plan.settings.to_dict(),
-        "holding_model": holding_model(plan.settings, g),
+        "holding_model": holding_model(plan.settings, plan.gripper),
         "status": str(plan.status),
         "interrupted": plan.interrupted,
         "objective": _objective_json(plan.objective),

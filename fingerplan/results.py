@@ -16,7 +16,7 @@ from __future__ import annotations
 import html
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -26,6 +26,9 @@ from fingerplan.model import Configuration, Gripper, Kit, PartStatus, PlanStatus
 from fingerplan.model.setup import Changeover, SetupTable
 from fingerplan.model.utility import CRITERIA, Weights
 from fingerplan.quality import GraspQuality
+
+if TYPE_CHECKING:  # the records of physics, without importing MuJoCo with every plan
+    from fingerplan.physics.records import PartSimulation
 
 __all__ = [
     "PlacedGrasp",
@@ -289,6 +292,11 @@ class PartOutcome:
         whole file.
     stable_pose : StablePose or None
         The stable pose it is presented in, when chosen among several or given by number.
+    file_sha256 : str or None
+        sha256 of the part's bytes as read (of the file, or of the bytes an in-memory part
+        travelled as); ``""`` when they could not be read, None when not recorded.
+    simulation : PartSimulation or None
+        Its grasp simulated in MuJoCo (``Settings.simulate``), for a gripped part.
     """
 
     name: str
@@ -301,6 +309,8 @@ class PartOutcome:
     grip: Grip | None = None
     body: int | None = None
     stable_pose: StablePose | None = None
+    file_sha256: str | None = None
+    simulation: PartSimulation | None = None
 
     @property
     def data(self) -> dict:

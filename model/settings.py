@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from .errors import InputError
 from .utility import DEFAULT_WEIGHTS, Weights
 
-__all__ = ["DESIGN_TIME_LIMIT", "GRIPS", "INSERT_MODES", "Settings", "UNITS_TO_MM"]
+__all__ = ["DESIGN_TIME_LIMIT", "GRIPS", "INSERT_MODES", "SIMULATE", "Settings", "UNITS_TO_MM"]
 
 UNITS_TO_MM = {"mm": 1.0, "cm": 10.0, "m": 1000.0, "in": 25.4}
 
@@ -22,6 +22,10 @@ INSERT_MODES = ("never", "where-needed", "always")
 
 GRIPS = ("outside", "inside", "both")
 """Grips a run may plan: outside (the paper's), inside (pads facing outwards), or both."""
+
+SIMULATE = ("off", "verify", "reject")
+"""What a plan does with physics: nothing; simulate the final plan's grasps; also cut the
+candidates whose nominal simulation does not hold."""
 
 DESIGN_TIME_LIMIT = 300.0
 """Seconds for a whole kit design (``fingerplan kit-design``), unless given."""
@@ -91,6 +95,12 @@ class Settings:
     insert_margin : float
         With ``where-needed``, a part gets an insert when its pad grasp needs more than this
         share of the gripper's largest force.
+    simulate : {"off", "verify", "reject"}
+        ``verify``: every gripped part of the final plan is simulated in MuJoCo through the
+        standard cases (its ``simulation`` in plan.json and the report); ``reject``: also
+        a lazy verifier cuts every candidate whose nominal simulation slips or drops, so
+        the plan holds only grasps that hold; ``off``: neither (plan.json's ``settings``
+        then leaves the key out, as before it existed).
     """
 
     units: str = "mm"
@@ -116,6 +126,7 @@ class Settings:
     max_load_faces: int = 5_000_000
     inserts: str = "never"
     insert_margin: float = 0.5
+    simulate: str = "off"
 
     def __post_init__(self):
         if self.units not in UNITS_TO_MM:
@@ -195,6 +206,11 @@ class Settings:
             )
         if not isinstance(self.weights, Weights):
             object.__setattr__(self, "weights", Weights(self.weights))
+        if self.simulate not in SIMULATE:
+            raise InputError(
+                f"simulate must be one of {', '.join(SIMULATE)}, got {self.simulate!r}",
+                "simulate",
+            )
 
     @property
     def scale(self) -> float:
@@ -208,8 +224,9 @@ class Settings:
     def to_dict(self) -> dict:
         """Return the settings as a JSON-ready dict.
 
-        Without inserts (``inserts="never"``) the insert settings are left out, and so is
-        ``poses`` at 1, so that such a plan's settings read as they did before.
+        Without inserts (``inserts="never"``) the insert settings are left out, so is
+        ``poses`` at 1, and without simulation (``simulate="off"``) ``simulate``, so that
+        such a plan's settings read as they did before these settings existed.
         """
         out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
         out["weights"] = dict(self.weights.values)
@@ -217,4 +234,6 @@ class Settings:
             del out["inserts"], out["insert_margin"]
         if self.poses == 1:
             del out["poses"]
+        if self.simulate == "off":
+            del out["simulate"]  # plans without physics read as they always have
         return out

@@ -23,7 +23,15 @@ import numpy as np
 
 from fingerplan.model import Configuration, FingerplanError, InputError, SequenceSet, load_kit
 
-__all__ = ["Cell", "CellError", "file_sha256", "read_cell"]
+__all__ = [
+    "Cell",
+    "CellError",
+    "contact_planes",
+    "file_sha256",
+    "mesh_inertia",
+    "read_cell",
+    "read_part",
+]
 
 MASS_TOL = 1e-3
 """Relative difference between the part file's mass and the plan's beyond which the file is
@@ -36,8 +44,8 @@ class CellError(InputError):
     Attributes
     ----------
     reason : str
-        Short code: ``"not_gripped"``, ``"bad_entry"``, ``"file_missing"``,
-        ``"file_changed"``, ``"unreadable"``, ``"kit"``.
+        Short code: ``"not_gripped"``, ``"bad_entry"``, ``"inside_grip"``,
+        ``"file_missing"``, ``"file_changed"``, ``"unreadable"``, ``"kit"``.
     """
 
     def __init__(self, reason: str, message: str, where: str | None = None):
@@ -162,6 +170,14 @@ class Cell:
         return self.vertices @ r.T + t
 
 
+def mesh_inertia(mesh, mass: float) -> np.ndarray:
+    """Return a solid mesh's inertia about its centre of mass at a mass, (3, 3) kg mm^2.
+
+    trimesh gives it for unit density (mm^5); times mass / volume gives kg mm^2.
+    """
+    return np.asarray(mesh.moment_inertia, dtype=float) * (mass / float(mesh.volume))
+
+
 def file_sha256(path) -> str:
     """Return the sha256 of a file's bytes (hex)."""
     h = hashlib.sha256()
@@ -172,16 +188,46 @@ def file_sha256(path) -> str:
 
 
 def _planes(contacts) -> np.ndarray:
-    """One ``(point, normal)`` per distinct contact normal (the grasp's contact planes)."""
+    """One ``(point, normal)`` per distinct contact normal of plan.json's contacts."""
+    return contact_planes([c["point"] for c in contacts], [c["normal"] for c in contacts])
+
+
+def contact_planes(points, normals) -> np.ndarray:
+    """Return one ``(point, normal)`` per distinct contact plane of a grasp's contacts.
+
+    Parameters
+    ----------
+    points, normals : (n, 3) float
+        The contacts, normals into the part (any frame, mm).
+
+    Returns
+    -------
+    (p, 2, 3) float
+        Unit normals.
+    """
     planes: list[tuple[np.ndarray, np.ndarray]] = []
-    for c in contacts:
-        point = np.asarray(c["point"], dtype=float).reshape(3)
-        normal = np.asarray(c["normal"], dtype=float).reshape(3)
+    for point, normal in zip(
+        np.asarray(points, dtype=float).reshape(-1, 3),
+        np.asarray(normals, dtype=float).reshape(-1, 3),
+        strict=True,
+    ):
         normal = normal / np.linalg.norm(normal)
         if not any(abs(normal @ n - 1) < 1e-9 and abs(normal @ (point - p)) < 1e-6
                    for p, n in planes):  # fmt: skip
             planes.append((point, normal))
     return np.array(planes, dtype=float).reshape(-1, 2, 3)
+
+
+def _inside_grip(grasp: dict, part_to_gripper: np.ndarray) -> bool:
+    """Return whether a grasp is an inside grip (its pads pressing outwards).
+
+    The right pad's contact normal (into the part) then points along +x in G.
+    """
+    try:
+        normal = np.asarray(grasp["normals"], dtype=float).reshape(2, 3)[0]
+    except (KeyError, TypeError, ValueError):
+        return False
+    return bool((part_to_gripper[:3, :3] @ normal)[0] > 0)
 
 
 def _entry(plan: dict, part) -> dict:
@@ -281,6 +327,13 @@ def read_cell(plan: dict, part, *, kit=None, meshes=None) -> Cell:
         raise CellError("bad_entry", f"plan.json lacks or garbles {error}", where) from None
     if not np.all(np.isfinite(part_to_gripper)) or mass <= 0 or not np.isfinite(required):
         raise CellError("bad_entry", "non-finite transform, mass or required force", where)
+    if _inside_grip(grasp, part_to_gripper):
+        raise CellError(
+            "inside_grip",
+            "an inside grip (pads pressing outwards) is not simulated: the model closes the "
+            "jaws onto the part",
+            where,
+        )
     kit = kit or _kit(plan, where)
     pads = _pad_boxes(kit, modules["right"], jaw_x, where)
     path = str(entry.get("file") or "")
@@ -288,7 +341,9 @@ def read_cell(plan: dict, part, *, kit=None, meshes=None) -> Cell:
         mesh = meshes[name]
         digest = ""
     else:
-        mesh, digest = _read_part(path, entry, settings, where)
+        mesh, digest = read_part(
+            path, entry.get("file_sha256"), settings, where, entry.get("body")
+        )
     volume = float(mesh.volume)
     plan_density = float(settings.get("density", 2.7))
     mass_now = volume * plan_density * 1e-6
@@ -299,9 +354,7 @@ def read_cell(plan: dict, part, *, kit=None, meshes=None) -> Cell:
             "it changed since planning; plan it again",
             where,
         )
-    # Inertia about the centre of mass at the plan's mass (trimesh gives it for unit
-    # density, mm^5; times mass / volume gives kg mm^2).
-    inertia = np.asarray(mesh.moment_inertia, dtype=float) * (mass / volume)
+    inertia = mesh_inertia(mesh, mass)
     return Cell(
         name=name,
         file=path,
@@ -336,7 +389,36 @@ def read_cell(plan: dict, part, *, kit=None, meshes=None) -> Cell:
     )
 
 
-def _read_part(path: str, entry: dict, settings: dict, where: str):
+def read_part(
+    path: str, recorded: str | None, settings: dict, where: str = "", body: int | None = None
+):
+    """Read a part file as a plan's settings read it; compare its sha256 with the recorded.
+
+    Parameters
+    ----------
+    path : str
+    recorded : str or None
+        The sha256 the plan records for it (None or ``""``: not compared).
+    settings : dict
+        plan.json's ``settings`` (units, density, face limits).
+    where : str
+        For messages.
+    body : int, optional
+        Which separate body of the file the part is (a ``--split`` part's ``body``); None:
+        the whole file.
+
+    Returns
+    -------
+    mesh : trimesh.Trimesh
+        File frame, mm.
+    digest : str
+        The file's sha256.
+
+    Raises
+    ------
+    CellError
+        ``file_missing``, ``file_changed`` or ``unreadable``.
+    """
     from fingerplan.geometry.mesh import load_body
 
     if not path:
@@ -344,7 +426,6 @@ def _read_part(path: str, entry: dict, settings: dict, where: str):
     if not Path(path).is_file():
         raise CellError("file_missing", f"the part file {path} is missing", where)
     digest = file_sha256(path)
-    recorded = entry.get("file_sha256")
     if recorded and recorded != digest:
         raise CellError(
             "file_changed",
@@ -354,7 +435,7 @@ def _read_part(path: str, entry: dict, settings: dict, where: str):
     try:
         part = load_body(
             path,
-            entry.get("body"),
+            body,
             units=settings.get("units", "mm"),
             density=float(settings.get("density", 2.7)),
             max_faces=int(settings.get("max_faces", 200_000)),
