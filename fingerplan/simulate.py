@@ -46,7 +46,7 @@ def _task(plan, which, force, settings, thresholds, options, name) -> PartSimula
         which,
         force=force,
         settings=PhysicsSettings.from_dict(settings),
-        thresholds=Thresholds(**thresholds),
+        thresholds=Thresholds.from_dict(thresholds),
         **options,
     )
 

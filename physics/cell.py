@@ -16,12 +16,14 @@ refused, not simulated.
 from __future__ import annotations
 
 import hashlib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from fingerplan.model import Configuration, FingerplanError, InputError, SequenceSet, load_kit
+
+from .primitives import grasp_primitives
 
 __all__ = ["Cell", "CellError", "file_sha256", "read_cell"]
 
@@ -96,9 +98,15 @@ class Cell:
     contact_planes : (p, 2, 3) float
         ``(point, normal)`` of the grasp's contacts (one per distinct normal), file frame,
         normals into the part.
+    contact_points, contact_normals : (m, 3) float
+        The grasp's contacts (flat patch corners, line ends or points) and their normals
+        into the part, file frame.
     configuration : str
     units : str
         Units the part file was read in.
+    primitives : tuple of Primitive
+        The fitted spheres and cylinders the contacts of a line or point grasp lie on
+        (:mod:`.primitives`), file frame; empty for flat grasps.
     """
 
     name: str
@@ -130,6 +138,9 @@ class Cell:
     contact_planes: np.ndarray
     configuration: str
     units: str = "mm"
+    primitives: tuple = ()
+    contact_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    contact_normals: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
 
     def __post_init__(self):
         for name, shape in (
@@ -142,6 +153,8 @@ class Cell:
             ("pad_boxes", (2, 6)),
             ("housing", (6,)),
             ("contact_planes", (-1, 2, 3)),
+            ("contact_points", (-1, 3)),
+            ("contact_normals", (-1, 3)),
         ):
             object.__setattr__(self, name, _frozen(getattr(self, name), shape))
         faces = np.array(self.faces, dtype=np.int64).reshape(-1, 3)
@@ -274,6 +287,8 @@ def read_cell(plan: dict, part, *, kit=None, meshes=None) -> Cell:
         mu = float(settings.get("mu", grasp["contacts"][0]["mu"]))
         torsion = max((float(c.get("torsional_mu", 0.0)) for c in grasp["contacts"]), default=0.0)
         planes = _planes(grasp["contacts"])
+        points = np.asarray([c["point"] for c in grasp["contacts"]], dtype=float).reshape(-1, 3)
+        normals = np.asarray([c["normal"] for c in grasp["contacts"]], dtype=float).reshape(-1, 3)
     except (KeyError, TypeError, ValueError, IndexError) as error:
         raise CellError("bad_entry", f"plan.json lacks or garbles {error}", where) from None
     if not np.all(np.isfinite(part_to_gripper)) or mass <= 0 or not np.isfinite(required):
@@ -299,6 +314,8 @@ def read_cell(plan: dict, part, *, kit=None, meshes=None) -> Cell:
     # Inertia about the centre of mass at the plan's mass (trimesh gives it for unit
     # density, mm^5; times mass / volume gives kg mm^2).
     inertia = np.asarray(mesh.moment_inertia, dtype=float) * (mass / volume)
+    kind = str(grasp.get("kind", ""))
+    primitives = grasp_primitives(mesh.vertices, mesh.faces, points, kind)
     return Cell(
         name=name,
         file=path,
@@ -325,10 +342,13 @@ def read_cell(plan: dict, part, *, kit=None, meshes=None) -> Cell:
         mu=mu,
         torsional_mu=torsion,
         safety=float(settings.get("safety", 2.0)),
-        kind=str(grasp.get("kind", "")),
+        kind=kind,
         contact_planes=planes,
         configuration=str(entry.get("configuration", "")),
         units=units,
+        primitives=primitives,
+        contact_points=points,
+        contact_normals=normals,
     )
 
 

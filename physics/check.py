@@ -85,7 +85,7 @@ def simulation_problems(part: dict, plan: dict | None = None, *, rerun: bool = F
             problems.append(f"{where}: failed, yet its verdict is {sim.get('verdict')!r}")
         return problems
     try:
-        thresholds = Thresholds(**sim["thresholds"])
+        thresholds = Thresholds.from_dict(sim["thresholds"])
         settings = PhysicsSettings.from_dict(sim["settings"])
     except (KeyError, TypeError, ValueError) as error:
         return [f"{where}: unreadable settings or thresholds ({error})"]
@@ -135,11 +135,14 @@ def _check_case(where: str, case: dict, thresholds: Thresholds) -> list:
             problems.append(f"{where}: {verdict} without a reason")
         return problems
     slip, turn = _number(case.get("slip_mm")), _number(case.get("slip_deg"))
-    expect = thresholds.verdict(slip, turn, bool(case.get("pads_touch")))
+    rest = case.get("rest") or {}
+    speed = max((_number(v[0]) for v in rest.values()), default=float("nan"))
+    expect = thresholds.verdict(slip, turn, bool(case.get("pads_touch")), speed)
     if expect != verdict:
         problems.append(
             f"{where}: verdict {verdict} does not follow from slip {slip} mm, {turn} deg, "
-            f"pads touching {case.get('pads_touch')} (the thresholds give {expect})"
+            f"still moving {speed} mm/s, pads touching {case.get('pads_touch')} (the "
+            f"thresholds give {expect})"
         )
     phases = case.get("phases", {})
     if phases:

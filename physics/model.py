@@ -27,6 +27,7 @@ import numpy as np
 
 from .cell import Cell
 from .decompose import clip_hulls
+from .primitives import inside
 from .settings import G_MM, PhysicsSettings
 
 __all__ = [
@@ -55,6 +56,12 @@ _INTEGRATORS = {
     "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
     "euler": mujoco.mjtIntegrator.mjINT_EULER,
 }
+# Collision bits: everything collides as MuJoCo's default (type 1, affinity 1); the tiles of
+# a pad's bed (type 2, affinity 0) collide only with the part (affinity 1 | 2), not with
+# each other, their finger or the table.
+_TILE_TYPE, _TILE_AFFINITY, _PART_AFFINITY = 2, 0, 3
+_BED_IMPEDANCE = 0.9  # the beds' springs: MuJoCo's impedance d of their joint equalities
+
 _CONES = {"elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC, "pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL}
 
 
@@ -121,8 +128,8 @@ class CellModel:
     table_qpos, table_qvel : int
     roles : (ngeom,) int
         ``ROLE_*`` of every geom.
-    pad_geoms : (2,) int
-        The right and left pad geoms.
+    pad_geoms : (2,) tuple of int arrays
+        The right and left pad's geoms (its rigid box and the tiles of its bed).
     pre_opening : float
         Jaw opening at the pre-grasp, m.
     descent : float
@@ -143,7 +150,7 @@ class CellModel:
     table_qpos: int
     table_qvel: int
     roles: np.ndarray
-    pad_geoms: np.ndarray
+    pad_geoms: tuple
     pre_opening: float
     descent: float
     gripper_pose: np.ndarray
@@ -223,6 +230,9 @@ def build_spec(
     """
     settings = settings or PhysicsSettings()
     hulls = clip_hulls(hulls, cell.contact_planes, cell.vertices)
+    # The grasped surface as the primitive the plan fitted to it; the pieces inside it only
+    # add the tessellation's facets (see .primitives).
+    hulls = [h for h in hulls if not any(inside(p, h) for p in cell.primitives)]
     spec = mujoco.MjSpec()
     spec.modelname = f"fingerplan-{cell.name}"
     opt = spec.option
@@ -285,11 +295,17 @@ def build_spec(
             _box_geom(jaw, f"{side}/{k}/{module}", inset, settings, friction, [0.6, 0.6, 0.62, 1])
         # The pad: the fingertip's pad rectangle, reaching from the face into the module.
         pad = np.asarray(cell.pad_boxes[0 if side == "right" else 1], dtype=float).copy()
+        tiles = pad_bed(cell, side, settings) if settings.pad_bed == "winkler" else []
+        # Behind a bed the rigid pad is set back: it only meets a part that left the bed.
+        back = settings.bed_gap * axis if tiles else 0.0
         if side == "right":
+            pad[0] += back
             pad[1] = pad[0] + PAD_DEPTH
         else:
+            pad[1] += back
             pad[0] = pad[1] - PAD_DEPTH
         _box_geom(jaw, f"{side}/pad", pad, settings, friction, [0.85, 0.25, 0.2, 1])
+        _add_bed(spec, jaw, side, axis, tiles, settings, friction, half_force)
         spec.add_actuator(
             name=f"jaw_{side}",
             target=f"jaw_{side}",
@@ -309,7 +325,10 @@ def build_spec(
     spec.add_exclude(bodyname1="gripper", bodyname2="jaw_left")
 
     # The part and the table, at the grasp; both start the descent lower by `descent`.
-    points = np.concatenate([np.asarray(h, dtype=float) for h in hulls])
+    points = np.concatenate(
+        [np.asarray(h, dtype=float) for h in hulls]
+        + [_surface_points(p, cell.part_to_gripper[:3, :3]) for p in cell.primitives]
+    )
     in_world = points @ cell.part_to_gripper[:3, :3].T + cell.part_to_gripper[:3, 3]
     in_gripper = in_world @ error[:3, :3].T + error[:3, 3]
     # The table is the plan's, or lower where the pieces bulge past the mesh.
@@ -351,12 +370,36 @@ def build_spec(
             name=f"part/{i}",
             type=mujoco.mjtGeom.mjGEOM_MESH,
             meshname=f"part_{i}",
+            conaffinity=_PART_AFFINITY,
             friction=friction,
             condim=settings.condim,
             solref=settings.solref,
             solimp=settings.solimp,
             rgba=[0.95, 0.6, 0.2, 1],
             density=0.0,
+        )
+    for i, primitive in enumerate(cell.primitives):
+        shape = {
+            "type": mujoco.mjtGeom.mjGEOM_SPHERE,
+            "size": [primitive.radius * M_PER_MM, 0.0, 0.0],
+        }
+        if primitive.kind == "cylinder":
+            shape = {
+                "type": mujoco.mjtGeom.mjGEOM_CYLINDER,
+                "size": [primitive.radius * M_PER_MM, primitive.half_length * M_PER_MM, 0.0],
+                "quat": _quat(_z_to(primitive.axis)),
+            }
+        part.add_geom(
+            name=f"part/{primitive.kind}{i}",
+            pos=primitive.center * M_PER_MM,
+            conaffinity=_PART_AFFINITY,
+            friction=friction,
+            condim=settings.condim,
+            solref=settings.solref,
+            solimp=settings.solimp,
+            rgba=[0.95, 0.6, 0.2, 1],
+            density=0.0,
+            **shape,
         )
     world.add_camera(
         name="side",
@@ -369,6 +412,183 @@ def build_spec(
         "gripper_pose": gripper_pose,
     }
     return spec, info
+
+
+def pad_bed(cell: Cell, side: str, settings: PhysicsSettings) -> list:
+    """Return the tiles of one pad's elastic bed: where they sit and how stiff each is.
+
+    A pad is a rigid plate on a uniform elastic layer (a Winkler foundation): the pressure
+    at a point of the contact is proportional to how far the part presses in there, so
+    under the part's rigid motion it is affine over the contact, and the squeeze is shared
+    by the contact's area, not by MuJoCo's solver (whose soft friction cones give a
+    contact at its friction limit more normal force than its penetration does, so that
+    the redundant contacts of a rigid box hold a line or a patch with less force than any
+    elastic pad could). The bed covers the grasp's contact: a line by ``bed_strips``
+    strips across it (equal lengths, equal stiffness), a flat patch by a ``bed_grid`` x
+    ``bed_grid`` grid over its polygon's bounding box (each cell as stiff as its share of
+    the polygon's area); point grasps keep the rigid pad (one contact: nothing to share).
+
+    Parameters
+    ----------
+    cell : Cell
+    side : {"right", "left"}
+    settings : PhysicsSettings
+
+    Returns
+    -------
+    list of dict
+        ``centre`` (3,) the tile's face centre in G (mm), ``rotation`` (3, 3) its frame in
+        G (x along the jaw axis), ``half`` (2,) its half sizes along its y and z (mm), and
+        ``share`` of the bed's stiffness.
+    """
+    if cell.kind not in ("line", "flat") or not len(cell.contact_points):
+        return []
+    r, t = cell.part_to_gripper[:3, :3], cell.part_to_gripper[:3, 3]
+    points = cell.contact_points @ r.T + t
+    normals = cell.contact_normals @ r.T
+    # Contacts of the right pad push towards -x (into the part), the left pad's towards +x.
+    mine = points[(normals[:, 0] < 0) == (side == "right")]
+    if len(mine) < 2:
+        return []
+    face = float(mine[:, 0].mean())
+    plane = mine[:, 1:]
+    tiles = []
+    if cell.kind == "line":
+        a, b = plane[0], plane[-1]
+        length = float(np.linalg.norm(b - a))
+        if length < 1e-6:
+            return []
+        d = (b - a) / length
+        e = np.array([-d[1], d[0]])
+        pad = cell.pad_boxes[0 if side == "right" else 1]
+        extent = abs(e[0]) * (pad[3] - pad[2]) + abs(e[1]) * (pad[5] - pad[4])
+        across = min(0.5 * extent, LINE_BED_HALF_WIDTH)
+        rotation = np.array([[1.0, 0.0, 0.0], [0.0, d[0], e[0]], [0.0, d[1], e[1]]])
+        n = settings.bed_strips
+        for k in range(n):
+            centre = a + (k + 0.5) / n * (b - a)
+            tiles.append(
+                {
+                    "centre": np.array([face, *centre]),
+                    "rotation": rotation,
+                    "half": np.array([0.5 * length / n, across]),
+                    "share": 1.0 / n,
+                }
+            )
+        return tiles
+    from shapely.geometry import MultiPoint, box
+
+    polygon = MultiPoint([tuple(p) for p in plane]).convex_hull
+    if polygon.area <= 0:
+        return []
+    lo, hi = plane.min(axis=0), plane.max(axis=0)
+    n = settings.bed_grid
+    step = (hi - lo) / n
+    for i in range(n):
+        for j in range(n):
+            cell_lo = lo + step * np.array([i, j])
+            piece = polygon.intersection(box(*cell_lo, *(cell_lo + step)))
+            share = piece.area / polygon.area
+            if share <= 1e-9:
+                continue
+            tiles.append(
+                {
+                    "centre": np.array([face, piece.centroid.x, piece.centroid.y]),
+                    "rotation": np.eye(3),
+                    "half": 0.5 * step,
+                    "share": share,
+                }
+            )
+    return tiles
+
+
+LINE_BED_HALF_WIDTH = 3.0
+"""Half the width of a line's bed across the line, mm (the rigid pad lies beyond it)."""
+
+
+def _add_bed(spec, jaw, side, axis, tiles, settings, friction, half_force) -> None:
+    """Add a pad's bed to its jaw: one body per tile, held at the pad's face by a spring.
+
+    Each tile slides along the jaw axis and is held at the face by a soft joint
+    equality, MuJoCo's own implicit spring (stable at any stiffness), critically damped
+    with the contacts' time constant. Its force stiffness is the impedance's ``d^2 / (1 -
+    d)`` times the tile's mass over the time constant squared, so the tiles' masses are
+    set in proportion to their share of the bed's stiffness, ``half_force /
+    bed_deflection``: at rest every tile presses with its share of the stiffness times its
+    deflection, whatever the contacts' solver does. Gravity is compensated, so a load
+    along the jaw axis does not push the tiles along their springs.
+    """
+    if not tiles:
+        return
+    stiffness = half_force / (settings.bed_deflection * M_PER_MM)
+    tc = settings.solref[0]
+    # A spring of stiffness k on a mass m: m = k (1 - d) tc^2 / d^2 (dmax = d, damping 1).
+    d = _BED_IMPEDANCE
+    for k, tile in enumerate(tiles):
+        mass = stiffness * tile["share"] * (1 - d) * tc**2 / d**2
+        body = jaw.add_body(
+            name=f"{side}/tile{k}",
+            pos=tile["centre"] * M_PER_MM,
+            quat=_quat(tile["rotation"]),
+        )
+        body.explicitinertial = True
+        body.mass = mass
+        body.inertia = [mass * 1e-6] * 3
+        body.gravcomp = 1.0
+        body.add_joint(
+            name=f"{side}/tile{k}", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[axis, 0.0, 0.0]
+        )
+        spec.add_equality(
+            name=f"{side}/bed{k}",
+            type=mujoco.mjtEq.mjEQ_JOINT,
+            name1=f"{side}/tile{k}",
+            data=[0.0] * mujoco.mjNEQDATA,
+            solref=[tc, 1.0],
+            solimp=[d, d, 0.001, 0.5, 2.0],
+        )
+        half = tile["half"] * M_PER_MM
+        crown = settings.bed_crown * M_PER_MM
+        body.add_geom(
+            name=f"{side}/pad/{k}",
+            type=mujoco.mjtGeom.mjGEOM_ELLIPSOID,
+            size=[crown, half[0], half[1]],
+            pos=[axis * crown, 0.0, 0.0],
+            friction=friction,
+            condim=settings.condim,
+            solref=settings.solref,
+            solimp=settings.solimp,
+            contype=_TILE_TYPE,
+            conaffinity=_TILE_AFFINITY,
+            rgba=[0.85, 0.35, 0.25, 1],
+            density=0.0,
+        )
+
+
+def _z_to(axis) -> np.ndarray:
+    """Return a rotation (3, 3) taking the z axis to the unit vector ``axis``."""
+    axis = np.asarray(axis, dtype=float)
+    other = np.eye(3)[int(np.argmin(np.abs(axis)))]
+    x = np.cross(other, axis)
+    x /= np.linalg.norm(x)
+    return np.column_stack([x, np.cross(axis, x), axis])
+
+
+def _surface_points(primitive, rotation, count: int = 720) -> np.ndarray:
+    """Points on a primitive's surface (mm, file frame), for its extent in the gripper frame.
+
+    A cylinder's two rim circles (``count`` points, within 4e-5 of its radius of its support
+    point in any direction); a sphere's support points along the gripper frame's axes, whose
+    directions in the file frame are the rows of ``rotation`` (file -> G).
+    """
+    c, r = primitive.center, primitive.radius
+    if primitive.kind == "cylinder":
+        frame = _z_to(primitive.axis)
+        angle = np.linspace(0.0, 2 * np.pi, count // 2, endpoint=False)
+        ring = np.column_stack([r * np.cos(angle), r * np.sin(angle), np.zeros_like(angle)])
+        h = np.array([0.0, 0.0, primitive.half_length])
+        return np.concatenate([ring + h, ring - h]) @ frame.T + c
+    axes = np.asarray(rotation, dtype=float)
+    return np.concatenate([axes, -axes]) * r + c
 
 
 def _scaled(transform) -> np.ndarray:
@@ -397,7 +617,7 @@ def build_model(
         name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) or ""
         if name.startswith("part/"):
             roles[g] = ROLE_PART
-        elif name in ("right/pad", "left/pad"):
+        elif name in ("right/pad", "left/pad") or name.startswith(("right/pad/", "left/pad/")):
             roles[g] = ROLE_PAD
         elif name.startswith("right/"):
             roles[g] = ROLE_RIGHT
@@ -407,8 +627,12 @@ def build_model(
             roles[g] = ROLE_TABLE
         elif name == "housing":
             roles[g] = ROLE_HOUSING
-    pads = np.array(
-        [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"{s}/pad") for s in ("right", "left")]
+    names = [
+        mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) or "" for g in range(model.ngeom)
+    ]
+    pads = tuple(
+        np.array([g for g, n in enumerate(names) if n == f"{s}/pad" or n.startswith(f"{s}/pad/")])
+        for s in ("right", "left")
     )
     joint = {n: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, n) for n in
              ("part", "jaw_right", "jaw_left", "table")}  # fmt: skip

@@ -95,6 +95,9 @@ class CaseResult:
         lift): ``{"with": geom name, "phases": [...], "max_force": N}``.
     finger_contacts : tuple of dict
         Contacts of the fingers with the table, in the same form.
+    rest : dict
+        ``{phase: (mm/s, deg/s)}``: how fast the part still moved relative to the gripper
+        at the end of each load's dwell (the load fully on) and at the end of the hold.
     steps : int
     simulated_seconds, seconds : float
         Simulated and wall time.
@@ -113,6 +116,7 @@ class CaseResult:
     pads_touch: bool = False
     other_contacts: tuple = ()
     finger_contacts: tuple = ()
+    rest: dict = field(default_factory=dict)
     steps: int = 0
     simulated_seconds: float = 0.0
     seconds: float = 0.0
@@ -127,6 +131,16 @@ class CaseResult:
         """Whether the case held."""
         return self.verdict == "holds"
 
+    @property
+    def rest_mm_s(self) -> float:
+        """The fastest the part still moved at the end of a load or the hold, mm/s."""
+        return max((v[0] for v in self.rest.values()), default=float("nan"))
+
+    @property
+    def rest_deg_s(self) -> float:
+        """The fastest it still turned then, deg/s."""
+        return max((v[1] for v in self.rest.values()), default=float("nan"))
+
     def to_dict(self) -> dict:
         """Return the case's entry of plan.json's ``simulation.cases``."""
         return {
@@ -138,6 +152,7 @@ class CaseResult:
             "final_slip_mm": _r(self.final_slip_mm),
             "final_slip_deg": _r(self.final_slip_deg),
             "phases": {k: [_r(a), _r(b)] for k, (a, b) in self.phases.items()},
+            "rest": {k: [_r(a), _r(b)] for k, (a, b) in self.rest.items()},
             "pads_touch": bool(self.pads_touch),
             "other_contacts": [dict(c) for c in self.other_contacts],
             "finger_contacts": [dict(c) for c in self.finger_contacts],

@@ -132,6 +132,8 @@ class _Run:
         self.phase = 0
         self.steps = 0
         self.others: dict[str, dict] = {}
+        self.rest: dict[str, tuple[float, float]] = {}
+        self.points = np.asarray(cell.contact_points, dtype=float).reshape(-1, 3) * M_PER_MM
         self.fingers: dict[str, dict] = {}
         self.is_finger = np.isin(cm.roles, _FINGER)
         self.pads_touch = (False, False)
@@ -203,6 +205,27 @@ class _Run:
             entry["phases"].append(name)
         entry["max_force"] = max(entry["max_force"], abs(float(self.force[0])))
 
+    def note_rest(self):
+        """Record how fast the part still moves relative to the gripper.
+
+        The fastest of its centre of mass and the grasp's contact points (where it would
+        slide along the pads), mm/s, and its angular speed, deg/s. The gripper is at rest
+        in the world, so the world velocities are the relative ones.
+        """
+        d, cm = self.d, self.cm
+        # The free joint's velocity: linear (world, of the body frame's origin) and angular
+        # (body frame); a point p of the part moves at v + w x (p - origin).
+        qvel = d.qvel[cm.part_qvel : cm.part_qvel + 6]
+        rot = d.xmat[cm.part_body].reshape(3, 3)
+        origin = d.xpos[cm.part_body]
+        omega = rot @ qvel[3:]
+        points = np.vstack([d.xipos[cm.part_body], origin + self.points @ rot.T])
+        velocity = qvel[:3] + np.cross(omega, points - origin)
+        self.rest[PHASES[self.phase]] = (
+            float(np.linalg.norm(velocity, axis=1).max()) / M_PER_MM,
+            math.degrees(float(np.linalg.norm(omega))),
+        )
+
     def set_reference(self):
         self.ref = self.part_in_gripper()
 
@@ -236,7 +259,7 @@ class _Run:
             across = np.abs(normal @ self.grip_rot[:, 0]) >= _FACE_COS
             on_pad = involved & (other_role == ROLE_PAD) & across
             for side in (0, 1):
-                touching[side] = bool(np.any(on_pad & (other == cm.pad_geoms[side])))
+                touching[side] = bool(np.any(on_pad & np.isin(other, cm.pad_geoms[side])))
             quiet = on_pad | (involved & (other_role == ROLE_TABLE) & (not after_lift))
             fingers = (
                 ~involved & np.isin(roles, _FINGER).any(axis=1) & (roles == ROLE_TABLE).any(axis=1)
@@ -283,6 +306,7 @@ def _result(run: _Run, case: Case, verdict: str, reason: str, start: float, trac
         finger_contacts=tuple(
             {**c, "max_force": round(c["max_force"], 6)} for c in run.fingers.values()
         ),
+        rest=dict(run.rest),
         steps=run.steps,
         simulated_seconds=float(run.d.time),
         seconds=time.perf_counter() - start,
@@ -295,19 +319,29 @@ def _result(run: _Run, case: Case, verdict: str, reason: str, start: float, trac
     return out
 
 
-def judge(slip_mm: float, slip_deg: float, pads_touch: bool, thresholds: Thresholds):
-    """Return the verdict and its reason for measured slip and pad contact."""
-    verdict = thresholds.verdict(slip_mm, slip_deg, pads_touch)
+def judge(
+    slip_mm: float,
+    slip_deg: float,
+    pads_touch: bool,
+    thresholds: Thresholds,
+    rest_mm_s: float = float("nan"),
+):
+    """Return the verdict and its reason for measured slip, speed and pad contact."""
+    verdict = thresholds.verdict(slip_mm, slip_deg, pads_touch, rest_mm_s)
     t = thresholds
+    moving = (
+        "" if t.rest_mm_s is None else f", still moving {rest_mm_s:.3g} mm/s (at rest: <= "
+        f"{t.rest_mm_s:g})"
+    )
     if verdict == "holds":
         reason = (
             f"slip {slip_mm:.3g} mm <= {t.slip_mm:g} mm and {slip_deg:.3g} deg <= "
-            f"{t.slip_deg:g} deg, both pads touching"
+            f"{t.slip_deg:g} deg{moving}, both pads touching"
         )
     elif verdict == "slips":
         reason = (
-            f"slip {slip_mm:.3g} mm or {slip_deg:.3g} deg beyond {t.slip_mm:g} mm / "
-            f"{t.slip_deg:g} deg, within {t.drop_mm:g} mm, both pads touching"
+            f"slip {slip_mm:.3g} mm, {slip_deg:.3g} deg{moving}: beyond {t.slip_mm:g} mm / "
+            f"{t.slip_deg:g} deg or not at rest, within {t.drop_mm:g} mm, both pads touching"
         )
     elif not pads_touch:
         reason = f"a pad lost the part (slip {slip_mm:.3g} mm)"
@@ -367,7 +401,8 @@ def run_case(
     turns = np.asarray(run.turns)[np.asarray(run.phase_of) > PHASES.index("closing")]
     slip_mm = float(slips.max()) if len(slips) else float("nan")
     slip_deg = float(turns.max()) if len(turns) else float("nan")
-    verdict, reason = judge(slip_mm, slip_deg, all(run.pads_touch), thresholds)
+    rest = max((v[0] for v in run.rest.values()), default=float("nan"))
+    verdict, reason = judge(slip_mm, slip_deg, all(run.pads_touch), thresholds, rest)
     return _result(run, case, verdict, reason, start, trace)
 
 
@@ -429,7 +464,10 @@ def _phases(run: _Run, case: Case, cell: Cell, settings: PhysicsSettings) -> Non
         direction = np.zeros(3)
         direction[axis] = sign
         n = max(1, round(span / dt))
+        rest_at = round((settings.ramp + settings.dwell) / dt)
         for k in range(1, n + 1):
+            if k == rest_at:
+                run.note_rest()
             e = _envelope(k * dt, settings.ramp, settings.dwell)
             if case.loads == "shake":
                 gravity = down - settings.extra_g * g * e * direction
@@ -440,3 +478,4 @@ def _phases(run: _Run, case: Case, cell: Cell, settings: PhysicsSettings) -> Non
     run.phase = PHASES.index("hold")
     hold_for(settings.hold)
     run.sample()
+    run.note_rest()

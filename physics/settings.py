@@ -45,7 +45,13 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 
-__all__ = ["PhysicsSettings", "Thresholds"]
+__all__ = ["PAD_BEDS", "PhysicsSettings", "Thresholds"]
+
+PAD_BEDS = ("winkler", "rigid")
+"""How a pad presses on the part (see :class:`PhysicsSettings`)."""
+
+LEGACY = {"pad_bed": "rigid"}
+"""Settings a record written before they existed was simulated with."""
 
 G_MM = 9810.0
 """Standard gravity, mm/s^2."""
@@ -55,6 +61,17 @@ G_MM = 9810.0
 class Thresholds:
     """When a simulated grasp holds, slips or drops.
 
+    A grasp fails by sliding on: under a load it cannot carry the part keeps moving, and
+    the nearer the load is to the limit the slower. A part that settles -- a pad's bed
+    giving, the part turning a little until its contacts carry the load -- comes to rest
+    and holds. So a part **holds** when, at the end of every sustained load and of the
+    hold, no point of its grasp (contact points and centre of mass) moves faster than
+    ``rest_mm_s`` relative to the fingertips, it moved at most ``slip_mm`` and turned at most
+    ``slip_deg`` since the jaws closed, and both pads still touch it; it **drops** when it
+    moved more than ``drop_mm`` or a pad lost it; in between it **slips**. A part short of
+    its threshold by a share ``s`` of the load slides at about ``s * 2 m/s`` at the end of
+    the dwell, so 5 mm/s is a quarter of a percent of the load.
+
     Attributes
     ----------
     slip_mm : float
@@ -63,33 +80,63 @@ class Thresholds:
         Largest rotation that still holds, degrees.
     drop_mm : float
         A translation beyond this (or a pad losing contact) is a drop, mm.
+    rest_mm_s : float or None
+        Fastest a held part may still move at the end of a load, mm/s; ``None``: the
+        speed is not judged (records from before it was measured, whose limits were 0.5 mm
+        and 2 degrees).
     """
 
-    slip_mm: float = 0.5
-    slip_deg: float = 2.0
+    slip_mm: float = 2.0
+    slip_deg: float = 5.0
     drop_mm: float = 5.0
+    rest_mm_s: float | None = 5.0
 
     def __post_init__(self):
-        for name in ("slip_mm", "slip_deg", "drop_mm"):
+        for name in ("slip_mm", "slip_deg", "drop_mm", "rest_mm_s"):
             value = getattr(self, name)
+            if name == "rest_mm_s" and value is None:
+                continue
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be a positive number, got {value!r}")
         if self.drop_mm < self.slip_mm:
             raise ValueError("drop_mm must be at least slip_mm")
 
-    def verdict(self, slip_mm: float, slip_deg: float, pads_touch: bool) -> str:
-        """Return ``"holds"``, ``"slips"`` or ``"drops"`` for measured slip and contact."""
+    @classmethod
+    def from_dict(cls, data: dict) -> Thresholds:
+        """Return the thresholds of a record (:meth:`to_dict`); unknown keys are refused.
+
+        A record without ``rest_mm_s`` was judged by displacement alone.
+        """
+        unknown = set(data) - set(cls.__dataclass_fields__)
+        if unknown:
+            raise ValueError(f"unknown thresholds {sorted(unknown)}")
+        return cls(**{"rest_mm_s": None, **data})
+
+    def verdict(
+        self, slip_mm: float, slip_deg: float, pads_touch: bool, rest_mm_s: float | None = None
+    ) -> str:
+        """Return ``"holds"``, ``"slips"`` or ``"drops"`` for measured slip and contact.
+
+        ``rest_mm_s`` is the fastest the part still moved at the end of a load (required
+        unless the thresholds judge no speed; NaN when it was not measured).
+        """
         if not (math.isfinite(slip_mm) and math.isfinite(slip_deg)):
             return "drops"
         if slip_mm > self.drop_mm or not pads_touch:
             return "drops"
         if slip_mm > self.slip_mm or slip_deg > self.slip_deg:
             return "slips"
+        if self.rest_mm_s is not None:
+            if rest_mm_s is None or not math.isfinite(rest_mm_s) or rest_mm_s > self.rest_mm_s:
+                return "slips"
         return "holds"
 
     def to_dict(self) -> dict:
         """Return the thresholds for plan.json."""
-        return asdict(self)
+        out = asdict(self)
+        if self.rest_mm_s is None:
+            del out["rest_mm_s"]
+        return out
 
 
 @dataclass(frozen=True, eq=False, slots=True)
@@ -138,6 +185,22 @@ class PhysicsSettings:
     torsion_floor : float
         Torsional friction of contacts the plan gives none (flat contacts, whose patch
         resists torsion through its several contact points), mm.
+    pad_bed : str
+        ``"winkler"``: the pads of flat and line grasps are rigid plates on a uniform
+        elastic layer, modelled as tiles on springs (see :mod:`.model`); ``"rigid"``: one
+        rigid box per pad, whose contacts share the squeeze as MuJoCo's solver decides
+        (the model of simulations recorded before the bed existed).
+    bed_strips : int
+        Tiles along a line contact.
+    bed_grid : int
+        Tiles along each side of a flat contact polygon's bounding box.
+    bed_deflection : float
+        How far a pad's bed gives under half the case's gripping force, mm.
+    bed_gap : float
+        The rigid pad behind a bed is set back by this from its face, mm.
+    bed_crown : float
+        Each tile is a flat ellipsoid this thick, its pole on the pad's face, so that it
+        touches the part at one point, its centre, mm.
     """
 
     timestep: float = 0.0005
@@ -163,12 +226,19 @@ class PhysicsSettings:
     max_close_time: float = 1.0
     max_part_speed: float = 20_000.0
     torsion_floor: float = 0.01
+    pad_bed: str = "winkler"
+    bed_strips: int = 8
+    bed_grid: int = 4
+    bed_deflection: float = 0.01
+    bed_gap: float = 0.05
+    bed_crown: float = 0.02
 
     def __post_init__(self):
         positive = (
             "timestep", "impratio", "tolerance", "closing_speed", "jaw_acceleration",
             "descent_acceleration", "lift", "ramp", "dwell", "settle", "hold",
-            "max_close_time", "max_part_speed", "torsion_floor",
+            "max_close_time", "max_part_speed", "torsion_floor", "bed_deflection", "bed_gap",
+            "bed_crown",
         )  # fmt: skip
         for name in positive:
             value = getattr(self, name)
@@ -178,6 +248,12 @@ class PhysicsSettings:
             raise ValueError(f"cone must be 'elliptic' or 'pyramidal', got {self.cone!r}")
         if self.condim not in (3, 4, 6):
             raise ValueError(f"condim must be 3, 4 or 6, got {self.condim!r}")
+        if self.pad_bed not in PAD_BEDS:
+            raise ValueError(f"pad_bed must be one of {', '.join(PAD_BEDS)}, got {self.pad_bed!r}")
+        for name in ("bed_strips", "bed_grid"):
+            value = getattr(self, name)
+            if not (isinstance(value, int) and not isinstance(value, bool) and value >= 1):
+                raise ValueError(f"{name} must be a positive integer, got {value!r}")
         if self.integrator not in ("implicitfast", "implicit", "euler"):
             raise ValueError(f"unknown integrator {self.integrator!r}")
         if self.solref[0] < 2 * self.timestep:
@@ -201,7 +277,8 @@ class PhysicsSettings:
         unknown = set(data) - known
         if unknown:
             raise ValueError(f"unknown physics settings {sorted(unknown)}")
-        values = dict(data)
+        # A record from before the pads' elastic bed simulated rigid pads.
+        values = {**LEGACY, **data} if "pad_bed" not in data else dict(data)
         for key in ("solref", "solimp"):
             if key in values:
                 values[key] = tuple(values[key])

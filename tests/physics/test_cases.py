@@ -40,17 +40,32 @@ def test_robustness_is_the_largest_error_every_case_held_under():
 
 
 def test_verdict_thresholds():
-    t = Thresholds(slip_mm=0.5, slip_deg=2.0, drop_mm=5.0)
-    assert t.verdict(0.1, 0.5, True) == "holds"
-    assert t.verdict(0.6, 0.5, True) == "slips"
-    assert t.verdict(0.1, 3.0, True) == "slips"
-    assert t.verdict(6.0, 0.0, True) == "drops"
-    assert t.verdict(0.1, 0.0, False) == "drops"
-    assert t.verdict(math.nan, 0.0, True) == "drops"
+    t = Thresholds(slip_mm=0.5, slip_deg=2.0, drop_mm=5.0, rest_mm_s=5.0)
+    assert t.verdict(0.1, 0.5, True, 0.2) == "holds"
+    assert t.verdict(0.1, 0.5, True, 8.0) == "slips"  # still sliding under the load
+    assert t.verdict(0.1, 0.5, True) == "slips"  # a speed must be measured
+    assert t.verdict(0.6, 0.5, True, 0.2) == "slips"
+    assert t.verdict(0.1, 3.0, True, 0.2) == "slips"
+    assert t.verdict(6.0, 0.0, True, 0.0) == "drops"
+    assert t.verdict(0.1, 0.0, False, 0.0) == "drops"
+    assert t.verdict(math.nan, 0.0, True, 0.0) == "drops"
     with pytest.raises(ValueError):
         Thresholds(slip_mm=-1)
+    with pytest.raises(ValueError):
+        Thresholds(rest_mm_s=0.0)
     with pytest.raises(ValueError, match="two time steps"):
         PhysicsSettings(timestep=0.001, solref=(0.001, 1.0))
+
+
+def test_thresholds_of_a_record_from_before_speeds_were_measured():
+    # Such a record was judged by its displacement alone.
+    old = Thresholds.from_dict({"slip_mm": 0.5, "slip_deg": 2.0, "drop_mm": 5.0})
+    assert old.rest_mm_s is None and "rest_mm_s" not in old.to_dict()
+    assert old.verdict(0.1, 0.5, True) == "holds" and old.verdict(0.6, 0.5, True) == "slips"
+    new = Thresholds()
+    assert Thresholds.from_dict(new.to_dict()).rest_mm_s == new.rest_mm_s == 5.0
+    with pytest.raises(ValueError, match="unknown thresholds"):
+        Thresholds.from_dict({"slip": 1.0})
 
 
 def test_a_blow_up_is_unstable_with_its_reason(cube_plan, tmp_path, monkeypatch):
