@@ -7,7 +7,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fingerplan.geometry.grasps import HERTZ_TORSION_FACTOR, Contacts, Grasp, soft_torsion
+from fingerplan.geometry.grasps import (
+    HERTZ_TORSION_FACTOR,
+    LINE_SAMPLES,
+    PATCH_GRID,
+    Contacts,
+    Grasp,
+    soft_torsion,
+)
 from fingerplan.model import Gripper, Settings
 from fingerplan.solvers.epsilon import epsilon_bracket
 from fingerplan.solvers.holding import HOLDING_MODEL, holding_check
@@ -111,8 +118,14 @@ def holding_model(settings: Settings, gripper: Gripper) -> dict:
     torsion = torsional_coefficient(settings)
     return {
         "name": "/".join(HOLDING_MODEL),
-        "normal_forces": "rigid pads: affine over each pad's contacts, the two pads' "
-        "gradients opposite",
+        "normal_forces": "rigid pads on a uniform elastic layer (Winkler): the pressure is "
+        "affine over each pad's contact, the two pads' gradients opposite, each piece of "
+        "the contact as stiff as its length or area",
+        "contacts": f"line: the midpoints of {LINE_SAMPLES} equal pieces of each line; "
+        f"flat: the area centroids of a {PATCH_GRID} x {PATCH_GRID} grid over each pad's "
+        "contact polygon, weighted by area; point: the point",
+        "line_samples": LINE_SAMPLES,
+        "patch_grid": PATCH_GRID,
         "friction": "one elliptic cone over sliding and torsion per contact",
         "mu": float(settings.mu),
         "torsional_mu": round(torsion, 9),
@@ -120,7 +133,7 @@ def holding_model(settings: Settings, gripper: Gripper) -> dict:
         if settings.torsional_mu is not None
         else f"soft_contact_radius (3 pi / 16 = {HERTZ_TORSION_FACTOR:.6f} mu a)",
         "soft_contact_radius": float(settings.soft_contact_radius),
-        "torsion_at": "line ends and point contacts; none at the corners of flat patches",
+        "torsion_at": "line samples and point contacts; none on flat patches",
         "load_cases": "safety x weight along +x, -x, +y, -y, +z, -z of the resting frame",
         "safety": float(settings.safety),
         "force_floor": float(gripper.force_min),
@@ -161,15 +174,17 @@ def grasp_quality(
         torque_scale,
         contacts.torsional_mu,
     )
-    hold = holding_check(len(contacts), contacts.soft).check(
-        contacts.points,
-        contacts.normals,
-        contacts.mu,
+    bed = grasp.holding_contacts(settings.mu, torsional_coefficient(settings))
+    hold = holding_check(len(bed), bed.soft).check(
+        bed.points,
+        bed.normals,
+        bed.mu,
         center_of_mass,
         mass_kg,
         gripper.force_max,
-        contacts.torsional_mu,
-        side=contacts.side,
+        bed.torsional_mu,
+        side=bed.side,
+        weight=bed.weight,
         safety=settings.safety,
     )
     return GraspQuality(

@@ -48,7 +48,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import shapely
 from scipy.spatial import cKDTree
-from shapely.geometry import LineString, Point, box
+from shapely.geometry import LineString, MultiPoint, Point, box
 from shapely.ops import nearest_points
 
 from .mesh import Part
@@ -107,6 +107,13 @@ LINE_STEPS_PER_PAD = 48
 
 TIE_FRACTION = 0.005
 """Pad positions covering within this fraction of the pad area of the best are a tie."""
+
+LINE_SAMPLES = 8
+"""Samples of a line contact's elastic bed for the holding check (see
+:meth:`Grasp.holding_contacts`)."""
+
+PATCH_GRID = 4
+"""Cells along each side of a flat contact's grid for the holding check."""
 
 SOFT_CONTACT_RADIUS_MM = 1.0
 """Radius of the patch an elastic pad flattens onto a line or point contact."""
@@ -170,6 +177,10 @@ class Contacts:
         force); zero for the corners of a flat patch.
     side : (n,) int
         0 or 1: the pad (grasp point) each contact belongs to.
+    weight : (n,) float
+        Share of its pad's elastic bed each contact stands for (its part of the contact's
+        length or area; see :meth:`Grasp.holding_contacts`), 1 for every contact when not
+        given: each contact is as stiff as any other.
     """
 
     points: np.ndarray
@@ -177,11 +188,14 @@ class Contacts:
     mu: np.ndarray
     torsional_mu: np.ndarray
     side: np.ndarray
+    weight: np.ndarray | None = None
 
     def __post_init__(self):
         for name in ("points", "normals", "mu", "torsional_mu"):
             object.__setattr__(self, name, _frozen(getattr(self, name)))
         object.__setattr__(self, "side", _frozen(self.side, np.int64))
+        weight = np.ones(len(self.points)) if self.weight is None else self.weight
+        object.__setattr__(self, "weight", _frozen(weight))
 
     def __len__(self) -> int:
         return len(self.points)
@@ -300,6 +314,138 @@ class Grasp:
             torsional_mu=np.full(n, gamma),
             side=sides,
         )
+
+
+    def holding_contacts(
+        self,
+        mu: float = 0.3,
+        torsional_mu: float | None = None,
+        line_samples: int = LINE_SAMPLES,
+        patch_grid: int = PATCH_GRID,
+    ) -> Contacts:
+        """Return the contacts the holding check presses: the pads' elastic beds, sampled.
+
+        Each pad is a rigid plate on a uniform elastic layer (a Winkler foundation): the
+        pressure where it meets the part follows the part's rigid motion, affine over the
+        contact, and each piece of the contact is as stiff as its length or area. The
+        contact is sampled where that pressure acts, each sample weighted by its share:
+
+        * **line**: the midpoints of ``line_samples`` equal pieces of each line (equal
+          weights), each with soft-finger torsion ``torsional_mu`` (as :meth:`contacts`);
+        * **flat**: a ``patch_grid`` x ``patch_grid`` grid over the bounding box of each
+          pad's contact polygon in the pad plane, one sample at the centroid of each cell's
+          part of the polygon, weighted by that part's area;
+        * **point**: the points.
+
+        Lumping a line at its ends, or a patch at its corners (:meth:`contacts`, the
+        epsilon bracket's contacts), would let the whole squeeze act at the contact's
+        extremes, the most favourable lever arms, which no elastic pad does; the samples
+        converge to the continuous bed within 1 % at 8 per line.
+
+        Parameters
+        ----------
+        mu : float
+        torsional_mu : float, optional
+            Torsional coefficient of line and point contacts, mm (default as
+            :meth:`contacts`).
+        line_samples, patch_grid : int
+
+        Returns
+        -------
+        Contacts
+            With ``weight``: each pad's weights sum to 1.
+        """
+        if torsional_mu is None:
+            torsional_mu = soft_torsion(mu)
+        if self.kind == "point":
+            return self.contacts(mu, torsional_mu)
+        points, weights, sides = [], [], []
+        for side, patch in enumerate(self.patches):
+            if self.kind == "line":
+                a, b = patch[0], patch[-1]
+                t = (np.arange(line_samples) + 0.5) / line_samples
+                points.append(a + np.outer(t, b - a))
+                weights.append(np.full(line_samples, 1.0 / line_samples))
+            else:
+                sample, share = _patch_samples(patch, self.u_axis, patch_grid)
+                points.append(sample)
+                weights.append(share)
+            sides.append(np.full(len(points[-1]), side))
+        points_ = np.vstack(points)
+        side_ = np.concatenate(sides)
+        n = len(side_)
+        gamma = 0.0 if self.kind == "flat" else float(torsional_mu)
+        return Contacts(
+            points=points_,
+            normals=self.normals[side_],
+            mu=np.full(n, float(mu)),
+            torsional_mu=np.full(n, gamma),
+            side=side_,
+            weight=np.concatenate(weights),
+        )
+
+
+def patch_cells(uz: np.ndarray, grid: int = PATCH_GRID):
+    """Split a convex contact polygon into the cells of its elastic bed.
+
+    Parameters
+    ----------
+    uz : (m, 2) float
+        The polygon's corners in the pad plane, mm.
+    grid : int
+        Cells along each side of the corners' bounding box.
+
+    Returns
+    -------
+    centroids : (k, 2) float
+        The centroid of each cell's part of the polygon, mm.
+    shares : (k,) float
+        Each part's share of the polygon's area (summing to 1); parts below
+        :data:`MIN_CELL_SHARE` are left out (slivers along the grid lines).
+    step : (2,) float
+        The cells' size, mm.
+
+    An empty or degenerate polygon gives its corners with equal shares.
+    """
+    uz = np.asarray(uz, dtype=float).reshape(-1, 2)
+    polygon = MultiPoint([tuple(p) for p in uz]).convex_hull
+    lo, hi = uz.min(axis=0), uz.max(axis=0)
+    step = (hi - lo) / grid
+    if polygon.geom_type != "Polygon" or polygon.area <= 0:
+        return uz, np.full(len(uz), 1.0 / len(uz)), step
+    centroids, areas = [], []
+    for i in range(grid):
+        for j in range(grid):
+            cell_lo = lo + step * np.array([i, j])
+            piece = polygon.intersection(box(*cell_lo, *(cell_lo + step)))
+            if piece.is_empty or piece.area < MIN_CELL_SHARE * polygon.area:
+                continue
+            centroids.append((piece.centroid.x, piece.centroid.y))
+            areas.append(piece.area)
+    return np.array(centroids), np.asarray(areas) / float(np.sum(areas)), step
+
+
+MIN_CELL_SHARE = 1e-3
+"""Parts of a contact polygon smaller than this share of it are no cell of its bed."""
+
+
+def _patch_samples(corners: np.ndarray, u_axis: np.ndarray, grid: int):
+    """Sample a flat patch's bed: cell centroids ``(k, 3)`` and area shares ``(k,)``.
+
+    ``corners`` (m, 3) are the corners of the patch's convex contact polygon on its plane;
+    :func:`patch_cells` splits it in the pad plane ``(u, z)``, and each centroid is lifted
+    back onto the plane along the pad axis.
+    """
+    uz = np.column_stack([corners @ u_axis, corners[:, 2]])
+    centroids, shares, _ = patch_cells(uz, grid)
+    base = np.outer(centroids[:, 0], u_axis) + np.outer(centroids[:, 1], EZ)
+    if len(corners) > 2:
+        normal = np.cross(corners[1] - corners[0], corners[2] - corners[0])
+        axis = np.cross(u_axis, EZ)  # the pad axis, normal to u and z
+        if np.linalg.norm(normal) > 0 and abs(axis @ normal) > 0:
+            t = ((corners[0] - base) @ normal) / (axis @ normal)
+            base = base + np.outer(t, axis)
+    return base, shares
 
 
 @dataclass(frozen=True, eq=False, slots=True)

@@ -476,34 +476,26 @@ def pad_bed(cell: Cell, side: str, settings: PhysicsSettings) -> list:
                 }
             )
         return tiles
-    from shapely.geometry import MultiPoint, box
+    from fingerplan.geometry.grasps import patch_cells
 
-    polygon = MultiPoint([tuple(p) for p in plane]).convex_hull
-    if polygon.area <= 0:
-        return []
-    lo, hi = plane.min(axis=0), plane.max(axis=0)
-    n = settings.bed_grid
-    step = (hi - lo) / n
-    for i in range(n):
-        for j in range(n):
-            cell_lo = lo + step * np.array([i, j])
-            piece = polygon.intersection(box(*cell_lo, *(cell_lo + step)))
-            share = piece.area / polygon.area
-            if share <= 1e-9:
-                continue
-            tiles.append(
-                {
-                    "centre": np.array([face, piece.centroid.x, piece.centroid.y]),
-                    "rotation": np.eye(3),
-                    "half": 0.5 * step,
-                    "share": share,
-                }
-            )
+    centroids, shares, step = patch_cells(plane, settings.bed_grid)
+    for centroid, share in zip(centroids, shares, strict=True):
+        tiles.append(
+            {
+                "centre": np.array([face, *centroid]),
+                "rotation": np.eye(3),
+                "half": np.maximum(0.5 * step, MIN_TILE_HALF),
+                "share": float(share),
+            }
+        )
     return tiles
 
 
 LINE_BED_HALF_WIDTH = 3.0
 """Half the width of a line's bed across the line, mm (the rigid pad lies beyond it)."""
+
+MIN_TILE_HALF = 0.05
+"""Least half size of a tile, mm."""
 
 
 def _add_bed(spec, jaw, side, axis, tiles, settings, friction, half_force) -> None:

@@ -191,9 +191,11 @@ class PhysicsSettings:
         rigid box per pad, whose contacts share the squeeze as MuJoCo's solver decides
         (the model of simulations recorded before the bed existed).
     bed_strips : int
-        Tiles along a line contact.
+        Tiles along a line contact (the holding check's samples of a line,
+        :data:`fingerplan.geometry.grasps.LINE_SAMPLES`).
     bed_grid : int
-        Tiles along each side of a flat contact polygon's bounding box.
+        Tiles along each side of a flat contact polygon's bounding box (the holding
+        check's :data:`fingerplan.geometry.grasps.PATCH_GRID`).
     bed_deflection : float
         How far a pad's bed gives under half the case's gripping force, mm.
     bed_gap : float

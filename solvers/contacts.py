@@ -247,7 +247,7 @@ def _check_sides(side, m: int) -> np.ndarray:
     return side.astype(np.int64)
 
 
-def pad_distribution(contacts: ContactSet, side) -> np.ndarray:
+def pad_distribution(contacts: ContactSet, side, weight=None) -> np.ndarray:
     """Return the normal forces two rigid pads can produce, as a basis ``(m, 4)``.
 
     Each pad is a rigid plate pressed by one jaw against the part, and the part is rigid;
@@ -265,11 +265,17 @@ def pad_distribution(contacts: ContactSet, side) -> np.ndarray:
     other pad pressing the other end harder. A twist about the axis changes no normal
     force. The caller keeps ``f_n >= 0`` (a contact cannot pull).
 
+    When the contacts stand for pieces of an elastic bed of different size (a patch's
+    area split into cells), contact ``i`` is as stiff as its share ``w_i`` and presses with
+    ``w_i (sigma_k + s_k g . q_i)``.
+
     Parameters
     ----------
     contacts : ContactSet
     side : (m,) int
         The pad of each contact, 0 or 1.
+    weight : (m,) float, optional
+        Each contact's stiffness share, > 0 (default: all alike).
 
     Returns
     -------
@@ -285,6 +291,9 @@ def pad_distribution(contacts: ContactSet, side) -> np.ndarray:
     """
     m = contacts.count
     side = _check_sides(side, m)
+    w = np.ones(m) if weight is None else np.asarray(weight, dtype=float)
+    if w.shape != (m,) or not np.all(np.isfinite(w)) or np.any(w <= 0):
+        raise InputError(f"weight must be {m} positive numbers, got {w.tolist()}", "contacts")
     axis = pad_axis(contacts.normals, side)
     points = contacts.points - contacts.points.mean(axis=0)
     planar = points - np.outer(points @ axis, axis)
@@ -302,4 +311,4 @@ def pad_distribution(contacts: ContactSet, side) -> np.ndarray:
         if reach <= _SPREAD_TOL * extent:
             continue
         basis[:, 2 + j] = sign * column / reach
-    return basis
+    return basis * (w / w.max())[:, None]

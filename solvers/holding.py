@@ -75,13 +75,19 @@ holds when it is force closure and ``required_force <= max_force_N``. A gripper 
 harder than required still holds: a force-closure grasp absorbs the excess as internal
 force.
 
+Which contacts a grasp presses is the caller's choice. The planner passes the pads'
+elastic beds, sampled (:meth:`fingerplan.geometry.grasps.Grasp.holding_contacts`: a line
+at the midpoints of 8 equal pieces, a flat patch at the area centroids of a 4 x 4 grid,
+each contact weighted by its share, ``weight``), so that the squeeze acts where a rigid pad
+on a uniform elastic layer puts it; a line's two ends or a patch's corners alone would
+lever a moment better than any real contact.
+
 Checked against closed forms (``tests/solvers/test_holding_cases.py``: a line with the
-centre of mass off its middle or beyond its end, a flanged part, two points resisting a
-moment by torsion alone, a flat grasp far from the centre of mass). MuJoCo's box-on-mesh
-contacts are the same polygon corners and line ends, but its soft contacts share the normal
-force between redundant contacts as its solver's regularisation decides, not as the
-contacts' elasticity does: for a line with the centre of mass beyond its end it holds 10
-to 30 % below this model, the further the stiffer its contacts (``solref``).
+centre of mass off its middle or beyond its end, lumped at its ends or sampled, a flanged
+part, two points resisting a moment by torsion alone, a flat grasp far from the centre of
+mass, at its corners or on its bed, cells pressing by their area) and against MuJoCo
+(:mod:`fingerplan.physics`, whose pads press through beds of tiles at the same samples;
+``experiments/bench_holding.py``).
 """
 
 from __future__ import annotations
@@ -398,6 +404,7 @@ def check_forces(
     *,
     cone: str = HOLDING_MODEL[1],
     side=None,
+    weight=None,
 ) -> tuple[float, float]:
     """Check contact forces against a load without a solver.
 
@@ -415,6 +422,8 @@ def check_forces(
     side : (m,) int, optional
         The pad of each contact: the normal forces must then also be ones two rigid pads
         can produce (:func:`~fingerplan.solvers.contacts.pad_distribution`).
+    weight : (m,) float, optional
+        With ``side``: each contact's share of its pad's bed.
 
     Returns
     -------
@@ -440,7 +449,7 @@ def check_forces(
         excess = [slide - contacts.mu * fn, twist - contacts.torsional_mu * fn]
     excess.append(-fn)
     if side is not None:
-        basis_n = pad_distribution(contacts, side)
+        basis_n = pad_distribution(contacts, side, weight)
         level, *_ = np.linalg.lstsq(basis_n, fn, rcond=None)
         excess.append(np.abs(basis_n @ level - fn))
     return residual, float(np.concatenate(excess).max())
@@ -517,6 +526,7 @@ class HoldingCheck:
         torsional_mu=None,
         *,
         side=None,
+        weight=None,
         safety: float = 2.0,
         acceleration=None,
         gravity: float = GRAVITY,
@@ -542,6 +552,9 @@ class HoldingCheck:
         side : (m,) int, optional
             The pad (0 or 1) of each contact, for rigid pads; by default the contacts
             whose normal points along the first one's are pad 0, the others pad 1.
+        weight : (m,) float, optional
+            Rigid pads: each contact's share of its pad's elastic bed (its stiffness);
+            default all alike (see :func:`~fingerplan.solvers.contacts.pad_distribution`).
         safety : float
             Factor on the loads.
         acceleration : (3,) float, optional
@@ -585,7 +598,7 @@ class HoldingCheck:
         distribution = None
         if self.program.normals == "rigid-pad":
             side = pad_sides(contacts.normals) if side is None else side
-            distribution = pad_distribution(contacts, side)
+            distribution = pad_distribution(contacts, side, weight)
         loads = load_wrenches(mass_kg, safety, acceleration, gravity)
         magnitude = np.linalg.norm(loads, axis=0)
 

@@ -64,7 +64,13 @@ import pytest
 import trimesh
 from scipy.optimize import brentq, minimize, minimize_scalar
 
-from fingerplan.geometry.grasps import HERTZ_TORSION_FACTOR, find_grasps
+from fingerplan.geometry.grasps import (
+    HERTZ_TORSION_FACTOR,
+    LINE_SAMPLES,
+    PATCH_GRID,
+    find_grasps,
+    patch_cells,
+)
 from fingerplan.geometry.mesh import load_part
 from fingerplan.geometry.pose import pose_from_matrix
 from fingerplan.model import Settings, load_gripper
@@ -181,6 +187,14 @@ def _flanged_bushing():
     return mesh
 
 
+def _line_places_threshold(z, e):
+    """Least F for places at ``z`` along a line, F / len(z) each, no torsion, gravity
+    across the line with the centre of mass at ``e``: support functions in (force,
+    moment about the centre of mass) space."""
+    blocks = [np.array([[MU], [-(zj - e) * MU]]) / len(z) for zj in z]
+    return _support_threshold(blocks, np.array([W, 0.0]), (np.eye(2)[0], np.eye(2)[1]))
+
+
 def test_flanged_part_gripped_below_its_flange():
     part = load_part(_flanged_bushing(), name="bushing")
     pose = pose_from_matrix(part, np.eye(4))
@@ -193,17 +207,26 @@ def test_flanged_part_gripped_below_its_flange():
     assert e > length / 2  # the heavy flange lies above the contact line
     gripper = load_gripper("schunk-egl-90")
     weight = SAFETY * part.mass * G
+    scale = weight / W  # the helpers' load is W
     settings = Settings(torsional_mu=0.0)
     quality = grasp_quality(shaft, com, part.max_radius, part.mass, gripper, settings)
-    assert quality.required_force == pytest.approx(weight / MU * (1 + 2 * e / length), rel=1e-4)
+    # The pads' beds press the line's 8 pieces alike, each at its midpoint.
+    z = ((np.arange(LINE_SAMPLES) + 0.5) / LINE_SAMPLES - 0.5) * length
+    assert quality.required_force == pytest.approx(scale * _line_places_threshold(z, e), rel=1e-5)
+    uniform = weight / MU * (math.sqrt(1 + (2 * e / length) ** 2) + 2 * e / length)
+    assert uniform * (1 - 1e-6) <= quality.required_force <= 1.015 * uniform
+    # Lumped at its two ends the line would need (W / mu)(1 + 2e / L), and with free normal
+    # forces per contact (W / mu) 2e / L: both hold the moment better than any real line.
     contacts = shaft.contacts(MU, 0.0)
+    lumped = HoldingCheck(4, torsion=False).check(
+        contacts.points, contacts.normals, MU, com, part.mass, 1e4
+    )
+    assert lumped.required_force == pytest.approx(weight / MU * (1 + 2 * e / length), rel=1e-4)
     free = HoldingCheck(4, torsion=False, normals="free", cone="separate").check(
         contacts.points, contacts.normals, MU, com, part.mass, 1e4
     )
     assert free.required_force == pytest.approx(weight / MU * 2 * e / length, rel=1e-4)
-    # the free model's shortfall: a factor 1 + L / (2 e)
-    ratio = quality.required_force / free.required_force
-    assert ratio == pytest.approx(1 + length / (2 * e), rel=1e-4)
+    assert free.required_force < lumped.required_force < quality.required_force
 
 
 @pytest.mark.parametrize("h", [0.0, 0.2, 1.0, 5.0])
@@ -278,3 +301,56 @@ def test_flat_grasp_far_from_the_center_of_mass():
     # normal forces let the corners pretend.
     assert rigid.required_force > 3 * W / MU
     assert free.required_force < rigid.required_force / 1.05
+
+
+@pytest.mark.parametrize("d", [0.0, 20.0, 60.0])
+def test_flat_grasp_on_an_elastic_bed(d):
+    # The same square patch, its bed's 16 cells: each carries F / 16 at its centre.
+    half, b = 5.0, 12.0
+    corners = np.array([(y, z) for y in (-b, b) for z in (-b, b)])
+    centroids, shares, step = patch_cells(corners, PATCH_GRID)
+    assert len(centroids) == PATCH_GRID**2 and np.allclose(shares, 1 / PATCH_GRID**2)
+    assert np.allclose(step, 2 * b / PATCH_GRID)
+    points = np.array([[x, y, z] for x in (half, -half) for y, z in centroids])
+    normals = np.array([[-np.sign(x), 0.0, 0.0] for x, _, _ in points])
+    com = np.array([0.0, d, 0.0])
+    weight = np.concatenate([shares, shares])
+    side = (points[:, 0] < 0).astype(int)
+    check = HoldingCheck(len(points), torsion=False)
+    bed = check.check(points, normals, MU, com, MASS, 1e5, side=side, weight=weight, safety=SAFETY)
+    n = len(centroids)
+    blocks = [MU / n * np.array([[1.0, 0.0], [0.0, 1.0], [-z, y - d]]) for y, z in centroids]
+    plane = (np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, 1.0]))
+    bound = _support_threshold(blocks, np.array([0.0, W, 0.0]), plane)
+    assert bed.direction_forces[4] == pytest.approx(bound, rel=1e-4)
+    # A patch's corners lever a moment better than its area does.
+    lumped = _check(
+        np.array([[x, y, z] for x in (half, -half) for y, z in corners]),
+        np.array([[-np.sign(x), 0.0, 0.0] for x in (half,) * 4 + (-half,) * 4]),
+        com,
+    )
+    if d == 0.0:
+        assert bed.required_force == pytest.approx(W / MU, rel=1e-5)
+        assert lumped.required_force == pytest.approx(W / MU, rel=1e-5)
+    else:
+        assert bed.required_force > lumped.required_force * 1.02
+
+
+def test_unequal_cells_press_by_their_area():
+    # A triangle's cells: the pads' beds give each cell its area's share of the squeeze,
+    # so under a pure force the normal forces follow the shares.
+    corners = np.array([(0.0, 0.0), (20.0, 0.0), (0.0, 20.0)])
+    centroids, shares, _ = patch_cells(corners, PATCH_GRID)
+    assert np.isclose(shares.sum(), 1.0) and shares.min() <= 0.5 * shares.max()
+    points = np.array([[x, y, z] for x in (5.0, -5.0) for y, z in centroids])
+    normals = np.array([[-np.sign(x), 0.0, 0.0] for x, _, _ in points])
+    com = np.concatenate([[0.0], np.average(centroids, axis=0, weights=shares)])
+    side = (points[:, 0] < 0).astype(int)
+    weight = np.concatenate([shares, shares])
+    result = HoldingCheck(len(points), torsion=False).check(
+        points, normals, MU, com, MASS, 1e5, side=side, weight=weight, safety=SAFETY
+    )
+    # gravity along z (in the pad plane) through the area centroid: pure sliding
+    assert result.direction_forces[4] == pytest.approx(W / MU, rel=1e-5)
+    forces = result.contact_forces[:, 0]
+    assert np.allclose(forces, forces.sum() / 2 * weight, rtol=1e-4, atol=1e-6 * W)
