@@ -10,7 +10,6 @@ import numpy as np
 from fingerplan.geometry.grasps import (
     HERTZ_TORSION_FACTOR,
     LINE_SAMPLES,
-    PATCH_GRID,
     Contacts,
     Grasp,
     soft_torsion,
@@ -118,14 +117,12 @@ def holding_model(settings: Settings, gripper: Gripper) -> dict:
     torsion = torsional_coefficient(settings)
     return {
         "name": "/".join(HOLDING_MODEL),
-        "normal_forces": "rigid pads on a uniform elastic layer (Winkler): the pressure is "
-        "affine over each pad's contact, the two pads' gradients opposite, each piece of "
-        "the contact as stiff as its length or area",
+        "normal_forces": "rigid pads: affine over each pad's contacts, the two pads' "
+        "gradients opposite; a line pressed through a uniform elastic layer (Winkler), "
+        "each of its pieces as stiff as its length",
         "contacts": f"line: the midpoints of {LINE_SAMPLES} equal pieces of each line; "
-        f"flat: the area centroids of a {PATCH_GRID} x {PATCH_GRID} grid over each pad's "
-        "contact polygon, weighted by area; point: the point",
+        "flat: the corners of each pad's contact polygon; point: the point",
         "line_samples": LINE_SAMPLES,
-        "patch_grid": PATCH_GRID,
         "friction": "one elliptic cone over sliding and torsion per contact",
         "mu": float(settings.mu),
         "torsional_mu": round(torsion, 9),

@@ -48,7 +48,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import shapely
 from scipy.spatial import cKDTree
-from shapely.geometry import LineString, MultiPoint, Point, box
+from shapely.geometry import LineString, Point, box
 from shapely.ops import nearest_points
 
 from .mesh import Part
@@ -111,9 +111,6 @@ TIE_FRACTION = 0.005
 LINE_SAMPLES = 8
 """Samples of a line contact's elastic bed for the holding check (see
 :meth:`Grasp.holding_contacts`)."""
-
-PATCH_GRID = 4
-"""Cells along each side of a flat contact's grid for the holding check."""
 
 SOFT_CONTACT_RADIUS_MM = 1.0
 """Radius of the patch an elastic pad flattens onto a line or point contact."""
@@ -321,26 +318,20 @@ class Grasp:
         mu: float = 0.3,
         torsional_mu: float | None = None,
         line_samples: int = LINE_SAMPLES,
-        patch_grid: int = PATCH_GRID,
     ) -> Contacts:
-        """Return the contacts the holding check presses: the pads' elastic beds, sampled.
+        """Return the contacts the holding check presses.
 
-        Each pad is a rigid plate on a uniform elastic layer (a Winkler foundation): the
-        pressure where it meets the part follows the part's rigid motion, affine over the
-        contact, and each piece of the contact is as stiff as its length or area. The
-        contact is sampled where that pressure acts, each sample weighted by its share:
+        **Line**: each pad is a rigid plate on a uniform elastic layer (a Winkler
+        foundation) pressing the line: the pressure along it follows the part's rigid
+        motion, affine along the line and, summed over both pads, the same everywhere on
+        it, whatever the part's tilt. The line is sampled at the midpoints of
+        ``line_samples`` equal pieces (equal weights), each with soft-finger torsion
+        ``torsional_mu`` (as :meth:`contacts`); 8 samples are within 1 % of the continuous
+        line. Lumped at its two ends, a line would resist a moment about the jaw axis with
+        its whole squeeze at the longest lever, twice as well as it can.
 
-        * **line**: the midpoints of ``line_samples`` equal pieces of each line (equal
-          weights), each with soft-finger torsion ``torsional_mu`` (as :meth:`contacts`);
-        * **flat**: a ``patch_grid`` x ``patch_grid`` grid over the bounding box of each
-          pad's contact polygon in the pad plane, one sample at the centroid of each cell's
-          part of the polygon, weighted by that part's area;
-        * **point**: the points.
-
-        Lumping a line at its ends, or a patch at its corners (:meth:`contacts`, the
-        epsilon bracket's contacts), would let the whole squeeze act at the contact's
-        extremes, the most favourable lever arms, which no elastic pad does; the samples
-        converge to the continuous bed within 1 % at 8 per line.
+        **Flat** and **point**: :meth:`contacts`, the corners of each pad's contact polygon
+        (a stiff pad on a flat face can tip onto any edge of it) and the points.
 
         Parameters
         ----------
@@ -348,104 +339,29 @@ class Grasp:
         torsional_mu : float, optional
             Torsional coefficient of line and point contacts, mm (default as
             :meth:`contacts`).
-        line_samples, patch_grid : int
+        line_samples : int
 
         Returns
         -------
         Contacts
-            With ``weight``: each pad's weights sum to 1.
+            With ``weight``: each line's samples share 1.
         """
         if torsional_mu is None:
             torsional_mu = soft_torsion(mu)
-        if self.kind == "point":
+        if self.kind != "line":
             return self.contacts(mu, torsional_mu)
-        points, weights, sides = [], [], []
-        for side, patch in enumerate(self.patches):
-            if self.kind == "line":
-                a, b = patch[0], patch[-1]
-                t = (np.arange(line_samples) + 0.5) / line_samples
-                points.append(a + np.outer(t, b - a))
-                weights.append(np.full(line_samples, 1.0 / line_samples))
-            else:
-                sample, share = _patch_samples(patch, self.u_axis, patch_grid)
-                points.append(sample)
-                weights.append(share)
-            sides.append(np.full(len(points[-1]), side))
-        points_ = np.vstack(points)
-        side_ = np.concatenate(sides)
-        n = len(side_)
-        gamma = 0.0 if self.kind == "flat" else float(torsional_mu)
+        t = (np.arange(line_samples) + 0.5) / line_samples
+        points = np.vstack([p[0] + np.outer(t, p[-1] - p[0]) for p in self.patches])
+        side = np.repeat([0, 1], line_samples)
+        n = len(side)
         return Contacts(
-            points=points_,
-            normals=self.normals[side_],
+            points=points,
+            normals=self.normals[side],
             mu=np.full(n, float(mu)),
-            torsional_mu=np.full(n, gamma),
-            side=side_,
-            weight=np.concatenate(weights),
+            torsional_mu=np.full(n, float(torsional_mu)),
+            side=side,
+            weight=np.full(n, 1.0 / line_samples),
         )
-
-
-def patch_cells(uz: np.ndarray, grid: int = PATCH_GRID):
-    """Split a convex contact polygon into the cells of its elastic bed.
-
-    Parameters
-    ----------
-    uz : (m, 2) float
-        The polygon's corners in the pad plane, mm.
-    grid : int
-        Cells along each side of the corners' bounding box.
-
-    Returns
-    -------
-    centroids : (k, 2) float
-        The centroid of each cell's part of the polygon, mm.
-    shares : (k,) float
-        Each part's share of the polygon's area (summing to 1); parts below
-        :data:`MIN_CELL_SHARE` are left out (slivers along the grid lines).
-    step : (2,) float
-        The cells' size, mm.
-
-    An empty or degenerate polygon gives its corners with equal shares.
-    """
-    uz = np.asarray(uz, dtype=float).reshape(-1, 2)
-    polygon = MultiPoint([tuple(p) for p in uz]).convex_hull
-    lo, hi = uz.min(axis=0), uz.max(axis=0)
-    step = (hi - lo) / grid
-    if polygon.geom_type != "Polygon" or polygon.area <= 0:
-        return uz, np.full(len(uz), 1.0 / len(uz)), step
-    centroids, areas = [], []
-    for i in range(grid):
-        for j in range(grid):
-            cell_lo = lo + step * np.array([i, j])
-            piece = polygon.intersection(box(*cell_lo, *(cell_lo + step)))
-            if piece.is_empty or piece.area < MIN_CELL_SHARE * polygon.area:
-                continue
-            centroids.append((piece.centroid.x, piece.centroid.y))
-            areas.append(piece.area)
-    return np.array(centroids), np.asarray(areas) / float(np.sum(areas)), step
-
-
-MIN_CELL_SHARE = 1e-3
-"""Parts of a contact polygon smaller than this share of it are no cell of its bed."""
-
-
-def _patch_samples(corners: np.ndarray, u_axis: np.ndarray, grid: int):
-    """Sample a flat patch's bed: cell centroids ``(k, 3)`` and area shares ``(k,)``.
-
-    ``corners`` (m, 3) are the corners of the patch's convex contact polygon on its plane;
-    :func:`patch_cells` splits it in the pad plane ``(u, z)``, and each centroid is lifted
-    back onto the plane along the pad axis.
-    """
-    uz = np.column_stack([corners @ u_axis, corners[:, 2]])
-    centroids, shares, _ = patch_cells(uz, grid)
-    base = np.outer(centroids[:, 0], u_axis) + np.outer(centroids[:, 1], EZ)
-    if len(corners) > 2:
-        normal = np.cross(corners[1] - corners[0], corners[2] - corners[0])
-        axis = np.cross(u_axis, EZ)  # the pad axis, normal to u and z
-        if np.linalg.norm(normal) > 0 and abs(axis @ normal) > 0:
-            t = ((corners[0] - base) @ normal) / (axis @ normal)
-            base = base + np.outer(t, axis)
-    return base, shares
 
 
 @dataclass(frozen=True, eq=False, slots=True)

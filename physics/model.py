@@ -415,18 +415,21 @@ def build_spec(
 
 
 def pad_bed(cell: Cell, side: str, settings: PhysicsSettings) -> list:
-    """Return the tiles of one pad's elastic bed: where they sit and how stiff each is.
+    """Return the tiles of one pad's elastic bed along a line contact.
 
-    A pad is a rigid plate on a uniform elastic layer (a Winkler foundation): the pressure
-    at a point of the contact is proportional to how far the part presses in there, so
-    under the part's rigid motion it is affine over the contact, and the squeeze is shared
-    by the contact's area, not by MuJoCo's solver (whose soft friction cones give a
-    contact at its friction limit more normal force than its penetration does, so that
-    the redundant contacts of a rigid box hold a line or a patch with less force than any
-    elastic pad could). The bed covers the grasp's contact: a line by ``bed_strips``
-    strips across it (equal lengths, equal stiffness), a flat patch by a ``bed_grid`` x
-    ``bed_grid`` grid over its polygon's bounding box (each cell as stiff as its share of
-    the polygon's area); point grasps keep the rigid pad (one contact: nothing to share).
+    A pad pressing a line is a rigid plate on a uniform elastic layer (a Winkler
+    foundation): the pressure along the line is proportional to how far the part presses
+    in there, so it follows the part's rigid motion, and the squeeze is shared along the
+    line by its length -- not by MuJoCo's solver, whose soft friction cones give a contact
+    at its friction limit more normal force than its penetration does: a rigid box on a
+    line's two end contacts, or on a smooth cylinder, holds with less force than any
+    elastic pad could (down to the value of a free normal force per contact). The bed is
+    ``bed_strips`` tiles across the line, equal pieces of it, equally stiff, each
+    touching it at one point, its piece's midpoint (the holding check's samples).
+
+    Flat and point grasps keep the rigid pad: a point has one contact, nothing to share,
+    and the rigid box's contacts at a patch's corners are the holding check's, a stiff
+    pad that can tip onto any edge of its contact.
 
     Parameters
     ----------
@@ -438,10 +441,10 @@ def pad_bed(cell: Cell, side: str, settings: PhysicsSettings) -> list:
     -------
     list of dict
         ``centre`` (3,) the tile's face centre in G (mm), ``rotation`` (3, 3) its frame in
-        G (x along the jaw axis), ``half`` (2,) its half sizes along its y and z (mm), and
-        ``share`` of the bed's stiffness.
+        G (x along the jaw axis, y along the line), ``half`` (2,) its half sizes along its
+        y and z (mm), and ``share`` of the bed's stiffness.
     """
-    if cell.kind not in ("line", "flat") or not len(cell.contact_points):
+    if cell.kind != "line" or not len(cell.contact_points):
         return []
     r, t = cell.part_to_gripper[:3, :3], cell.part_to_gripper[:3, 3]
     points = cell.contact_points @ r.T + t
@@ -451,51 +454,30 @@ def pad_bed(cell: Cell, side: str, settings: PhysicsSettings) -> list:
     if len(mine) < 2:
         return []
     face = float(mine[:, 0].mean())
-    plane = mine[:, 1:]
-    tiles = []
-    if cell.kind == "line":
-        a, b = plane[0], plane[-1]
-        length = float(np.linalg.norm(b - a))
-        if length < 1e-6:
-            return []
-        d = (b - a) / length
-        e = np.array([-d[1], d[0]])
-        pad = cell.pad_boxes[0 if side == "right" else 1]
-        extent = abs(e[0]) * (pad[3] - pad[2]) + abs(e[1]) * (pad[5] - pad[4])
-        across = min(0.5 * extent, LINE_BED_HALF_WIDTH)
-        rotation = np.array([[1.0, 0.0, 0.0], [0.0, d[0], e[0]], [0.0, d[1], e[1]]])
-        n = settings.bed_strips
-        for k in range(n):
-            centre = a + (k + 0.5) / n * (b - a)
-            tiles.append(
-                {
-                    "centre": np.array([face, *centre]),
-                    "rotation": rotation,
-                    "half": np.array([0.5 * length / n, across]),
-                    "share": 1.0 / n,
-                }
-            )
-        return tiles
-    from fingerplan.geometry.grasps import patch_cells
-
-    centroids, shares, step = patch_cells(plane, settings.bed_grid)
-    for centroid, share in zip(centroids, shares, strict=True):
-        tiles.append(
-            {
-                "centre": np.array([face, *centroid]),
-                "rotation": np.eye(3),
-                "half": np.maximum(0.5 * step, MIN_TILE_HALF),
-                "share": float(share),
-            }
-        )
-    return tiles
+    a, b = mine[0, 1:], mine[-1, 1:]
+    length = float(np.linalg.norm(b - a))
+    if length < 1e-6:
+        return []
+    d = (b - a) / length
+    e = np.array([-d[1], d[0]])
+    pad = cell.pad_boxes[0 if side == "right" else 1]
+    extent = abs(e[0]) * (pad[3] - pad[2]) + abs(e[1]) * (pad[5] - pad[4])
+    across = min(0.5 * extent, LINE_BED_HALF_WIDTH)
+    rotation = np.array([[1.0, 0.0, 0.0], [0.0, d[0], e[0]], [0.0, d[1], e[1]]])
+    n = settings.bed_strips
+    return [
+        {
+            "centre": np.array([face, *(a + (k + 0.5) / n * (b - a))]),
+            "rotation": rotation,
+            "half": np.array([0.5 * length / n, across]),
+            "share": 1.0 / n,
+        }
+        for k in range(n)
+    ]
 
 
 LINE_BED_HALF_WIDTH = 3.0
 """Half the width of a line's bed across the line, mm (the rigid pad lies beyond it)."""
-
-MIN_TILE_HALF = 0.05
-"""Least half size of a tile, mm."""
 
 
 def _add_bed(spec, jaw, side, axis, tiles, settings, friction, half_force) -> None:

@@ -186,23 +186,20 @@ class PhysicsSettings:
         Torsional friction of contacts the plan gives none (flat contacts, whose patch
         resists torsion through its several contact points), mm.
     pad_bed : str
-        ``"winkler"``: the pads of flat and line grasps are rigid plates on a uniform
-        elastic layer, modelled as tiles on springs (see :mod:`.model`); ``"rigid"``: one
+        ``"winkler"``: the pads of line grasps are rigid plates on a uniform elastic
+        layer, modelled as tiles on springs (see :func:`.model.pad_bed`); ``"rigid"``: one
         rigid box per pad, whose contacts share the squeeze as MuJoCo's solver decides
         (the model of simulations recorded before the bed existed).
     bed_strips : int
         Tiles along a line contact (the holding check's samples of a line,
         :data:`fingerplan.geometry.grasps.LINE_SAMPLES`).
-    bed_grid : int
-        Tiles along each side of a flat contact polygon's bounding box (the holding
-        check's :data:`fingerplan.geometry.grasps.PATCH_GRID`).
     bed_deflection : float
         How far a pad's bed gives under half the case's gripping force, mm.
     bed_gap : float
         The rigid pad behind a bed is set back by this from its face, mm.
     bed_crown : float
         Each tile is a flat ellipsoid this thick, its pole on the pad's face, so that it
-        touches the part at one point, its centre, mm.
+        touches the line at one point, its piece's midpoint, mm.
     """
 
     timestep: float = 0.0005
@@ -230,7 +227,6 @@ class PhysicsSettings:
     torsion_floor: float = 0.01
     pad_bed: str = "winkler"
     bed_strips: int = 8
-    bed_grid: int = 4
     bed_deflection: float = 0.01
     bed_gap: float = 0.05
     bed_crown: float = 0.02
@@ -252,10 +248,9 @@ class PhysicsSettings:
             raise ValueError(f"condim must be 3, 4 or 6, got {self.condim!r}")
         if self.pad_bed not in PAD_BEDS:
             raise ValueError(f"pad_bed must be one of {', '.join(PAD_BEDS)}, got {self.pad_bed!r}")
-        for name in ("bed_strips", "bed_grid"):
-            value = getattr(self, name)
-            if not (isinstance(value, int) and not isinstance(value, bool) and value >= 1):
-                raise ValueError(f"{name} must be a positive integer, got {value!r}")
+        strips = self.bed_strips
+        if not (isinstance(strips, int) and not isinstance(strips, bool) and strips >= 1):
+            raise ValueError(f"bed_strips must be a positive integer, got {strips!r}")
         if self.integrator not in ("implicitfast", "implicit", "euler"):
             raise ValueError(f"unknown integrator {self.integrator!r}")
         if self.solref[0] < 2 * self.timestep:

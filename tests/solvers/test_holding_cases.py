@@ -64,16 +64,10 @@ import pytest
 import trimesh
 from scipy.optimize import brentq, minimize, minimize_scalar
 
-from fingerplan.geometry.grasps import (
-    HERTZ_TORSION_FACTOR,
-    LINE_SAMPLES,
-    PATCH_GRID,
-    find_grasps,
-    patch_cells,
-)
+from fingerplan.geometry.grasps import HERTZ_TORSION_FACTOR, LINE_SAMPLES, find_grasps
 from fingerplan.geometry.mesh import load_part
 from fingerplan.geometry.pose import pose_from_matrix
-from fingerplan.model import Settings, load_gripper
+from fingerplan.model import InputError, Settings, load_gripper
 from fingerplan.quality import grasp_quality
 from fingerplan.solvers.holding import HoldingCheck, check_forces, load_wrenches
 
@@ -303,54 +297,29 @@ def test_flat_grasp_far_from_the_center_of_mass():
     assert free.required_force < rigid.required_force / 1.05
 
 
-@pytest.mark.parametrize("d", [0.0, 20.0, 60.0])
-def test_flat_grasp_on_an_elastic_bed(d):
-    # The same square patch, its bed's 16 cells: each carries F / 16 at its centre.
-    half, b = 5.0, 12.0
-    corners = np.array([(y, z) for y in (-b, b) for z in (-b, b)])
-    centroids, shares, step = patch_cells(corners, PATCH_GRID)
-    assert len(centroids) == PATCH_GRID**2 and np.allclose(shares, 1 / PATCH_GRID**2)
-    assert np.allclose(step, 2 * b / PATCH_GRID)
-    points = np.array([[x, y, z] for x in (half, -half) for y, z in centroids])
-    normals = np.array([[-np.sign(x), 0.0, 0.0] for x, _, _ in points])
-    com = np.array([0.0, d, 0.0])
-    weight = np.concatenate([shares, shares])
+def test_contacts_press_by_their_share_of_the_bed():
+    # Two places along a line, one standing for three times the length of the other: each
+    # contact presses with its share times an affine law, the two pads' gradients opposite.
+    points, normals = _line(10.0)
+    weight = np.array([0.75, 0.25, 0.75, 0.25])
     side = (points[:, 0] < 0).astype(int)
-    check = HoldingCheck(len(points), torsion=False)
-    bed = check.check(points, normals, MU, com, MASS, 1e5, side=side, weight=weight, safety=SAFETY)
-    n = len(centroids)
-    blocks = [MU / n * np.array([[1.0, 0.0], [0.0, 1.0], [-z, y - d]]) for y, z in centroids]
-    plane = (np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, 1.0]))
-    bound = _support_threshold(blocks, np.array([0.0, W, 0.0]), plane)
-    assert bed.direction_forces[4] == pytest.approx(bound, rel=1e-4)
-    # A patch's corners lever a moment better than its area does.
-    lumped = _check(
-        np.array([[x, y, z] for x in (half, -half) for y, z in corners]),
-        np.array([[-np.sign(x), 0.0, 0.0] for x in (half,) * 4 + (-half,) * 4]),
-        com,
-    )
-    if d == 0.0:
-        assert bed.required_force == pytest.approx(W / MU, rel=1e-5)
-        assert lumped.required_force == pytest.approx(W / MU, rel=1e-5)
-    else:
-        assert bed.required_force > lumped.required_force * 1.02
-
-
-def test_unequal_cells_press_by_their_area():
-    # A triangle's cells: the pads' beds give each cell its area's share of the squeeze,
-    # so under a pure force the normal forces follow the shares.
-    corners = np.array([(0.0, 0.0), (20.0, 0.0), (0.0, 20.0)])
-    centroids, shares, _ = patch_cells(corners, PATCH_GRID)
-    assert np.isclose(shares.sum(), 1.0) and shares.min() <= 0.5 * shares.max()
-    points = np.array([[x, y, z] for x in (5.0, -5.0) for y, z in centroids])
-    normals = np.array([[-np.sign(x), 0.0, 0.0] for x, _, _ in points])
-    com = np.concatenate([[0.0], np.average(centroids, axis=0, weights=shares)])
-    side = (points[:, 0] < 0).astype(int)
-    weight = np.concatenate([shares, shares])
-    result = HoldingCheck(len(points), torsion=False).check(
+    com = np.array([0.0, 0.0, 2.5])  # the stiffness-weighted middle of the line
+    result = HoldingCheck(4, torsion=False).check(
         points, normals, MU, com, MASS, 1e5, side=side, weight=weight, safety=SAFETY
     )
-    # gravity along z (in the pad plane) through the area centroid: pure sliding
+    # gravity along the line: pure sliding, F = W / mu
     assert result.direction_forces[4] == pytest.approx(W / MU, rel=1e-5)
-    forces = result.contact_forces[:, 0]
-    assert np.allclose(forces, forces.sum() / 2 * weight, rtol=1e-4, atol=1e-6 * W)
+    per_share = result.contact_forces[:, 0] / weight
+    assert per_share[0] - per_share[1] == pytest.approx(per_share[3] - per_share[2], abs=1e-6)
+    wrench = load_wrenches(MASS, SAFETY)[:, result.worst_direction]
+    residual, violation = check_forces(
+        points, normals, MU, com, result.contact_forces, wrench, side=side, weight=weight
+    )
+    assert residual < 1e-5 * W and violation < 1e-5 * W
+    # the same forces are no rigid pads' without their shares
+    _, unweighted = check_forces(points, normals, MU, com, result.contact_forces, wrench, side=side)
+    assert unweighted > 1e-3 * W
+    with pytest.raises(InputError, match="weight"):
+        HoldingCheck(4, torsion=False).check(
+            points, normals, MU, com, MASS, 1e5, side=side, weight=np.array([1.0, 0, 1, 1])
+        )
