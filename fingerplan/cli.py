@@ -149,6 +149,29 @@ def _add_part_options(p) -> None:
     p.add_argument(
         "--safety", type=float, default=_defaults().safety, help="factor on the part's weight"
     )
+    p.add_argument(
+        "--part-clearance",
+        type=float,
+        default=_defaults().part_clearance,
+        metavar="MM",
+        help="gap every finger face but the pads keeps to the part, mm",
+    )
+    p.add_argument(
+        "--soft-contact-radius",
+        type=float,
+        default=_defaults().soft_contact_radius,
+        metavar="MM",
+        help="radius of the patch a pad flattens onto a line or point contact, mm: sets "
+        "their torsional friction (3 pi / 16) mu a",
+    )
+    p.add_argument(
+        "--torsional-mu",
+        type=float,
+        default=_defaults().torsional_mu,
+        metavar="MM",
+        help="torsional friction of line and point contacts, mm (default: from "
+        "--soft-contact-radius)",
+    )
 
 
 def _add_solver_options(p, time_help: str) -> None:
@@ -212,6 +235,9 @@ def _settings(args):
         "density": args.density,
         "mu": args.mu,
         "safety": args.safety,
+        "part_clearance": args.part_clearance,
+        "soft_contact_radius": args.soft_contact_radius,
+        "torsional_mu": args.torsional_mu,
         "top_grasps": getattr(args, "top", _defaults().top_grasps),
         "max_configs": getattr(args, "max_configs", _defaults().max_configs),
         "time_limit": getattr(args, "time_limit", _defaults().time_limit),
@@ -297,10 +323,15 @@ class _Progress:
 
 def cmd_grasps(args) -> int:
     """Find where a part can be gripped, and how well."""
+    from fingerplan.model import load_gripper
+    from fingerplan.quality import holding_model
     from fingerplan.single import find_part_grasps
 
-    result = find_part_grasps(args.part, args.gripper, args.kit, _settings(args), _pose(args))
+    settings = _settings(args)
+    result = find_part_grasps(args.part, args.gripper, args.kit, settings, _pose(args))
     data = _grasps_dict(result, args.top)
+    # What every required_force assumes, as plan.json states it.
+    data["holding_model"] = holding_model(settings, load_gripper(args.gripper))
     if args.json:
         _print_json(data)
     else:

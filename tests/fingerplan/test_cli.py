@@ -155,6 +155,36 @@ def test_input_errors_are_one_clear_line(capsys, argv, words):
     assert code == 2 and words in err and err.count("\n") == 1 and "Traceback" not in err
 
 
+@pytest.mark.parametrize(
+    ("argv", "words"),
+    [
+        (["plan", "MISSING.stl", "--soft-contact-radius", "-1"], "soft_contact_radius"),
+        (["plan", "MISSING.stl", "--torsional-mu", "nan"], "torsional_mu"),
+        (["plan", "MISSING.stl", "--part-clearance", "-0.5"], "part_clearance"),
+        (["grasps", "MISSING.stl", "--soft-contact-radius", "inf"], "soft_contact_radius"),
+        (["whatif", "MISSING.stl", "--torsional-mu", "-0.1"], "torsional_mu"),
+        (["grasps", "MISSING.stl", "--part-clearance", "wide"], "--part-clearance"),
+    ],
+)
+def test_refused_holding_and_clearance_values_exit_2(capsys, argv, words):
+    code, out, err = _run(capsys, *argv)
+    assert code == 2 and words in err and err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_grasps_json_states_the_holding_model_of_its_options(capsys, small_family):
+    part = str(small_family[1])
+    _, out, _ = _run(capsys, "grasps", part, "--top", "1", "--json")
+    default = json.loads(out)
+    assert default["holding_model"]["soft_contact_radius"] == 1.0
+    code, out, _ = _run(capsys, "grasps", part, "--top", "1", "--json", "--torsional-mu", "0.05")
+    data = json.loads(out)
+    model = data["holding_model"]
+    assert code == 0 and model["torsional_mu"] == 0.05 and model["torsional_mu_from"] == "setting"
+    assert model["line_samples"] == 8 and model["force_floor"] == 50.0
+    for contact in data["grasps"][0]["contacts"]:
+        assert contact.get("torsional_mu", 0.05) == 0.05
+
+
 def test_debug_shows_the_traceback(capsys):
     with pytest.raises(Exception, match="unknown kit"):
         main(["--debug", "configs", "--kit", "no-such-kit"])

@@ -21,6 +21,9 @@ def test_cli_defaults_are_the_settings_defaults():
         ("density", "density"),
         ("mu", "mu"),
         ("safety", "safety"),
+        ("part_clearance", "part_clearance"),
+        ("soft_contact_radius", "soft_contact_radius"),
+        ("torsional_mu", "torsional_mu"),
         ("top", "top_grasps"),
         ("max_configs", "max_configs"),
         ("time_limit", "time_limit"),
@@ -33,6 +36,10 @@ def test_cli_defaults_are_the_settings_defaults():
         assert args.kit == DEFAULT_KIT and getattr(args, "gripper", DEFAULT_GRIPPER) == (
             DEFAULT_GRIPPER
         )
+    for command in (["grasps", "a.stl"], ["whatif", "a.stl"]):
+        args = parser.parse_args(command)
+        for option in ("part_clearance", "soft_contact_radius", "torsional_mu"):
+            assert getattr(args, option) == getattr(DEFAULTS, option), (command[0], option)
 
 
 def test_cli_settings_without_options_are_the_defaults():
