@@ -392,6 +392,7 @@ def _check_holding_model(data: dict, context: CheckContext) -> list:
         problems.append(f"holding model: mu {model.get('mu')} is not the settings' {mu}")
     torsion = settings.get("torsional_mu")
     if torsion is None:
+        # a plan from before the setting was written used a 1 mm radius
         torsion = HERTZ_TORSION_FACTOR * mu * float(settings.get("soft_contact_radius", 1.0))
     torsion = float(torsion)
     if abs(float(model.get("torsional_mu", -1)) - torsion) > TOLERANCES.check_rigid:

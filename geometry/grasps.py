@@ -112,8 +112,9 @@ LINE_SAMPLES = 8
 """Samples of a line contact's elastic bed for the holding check (see
 :meth:`Grasp.holding_contacts`)."""
 
-SOFT_CONTACT_RADIUS_MM = 1.0
-"""Radius of the patch an elastic pad flattens onto a line or point contact."""
+SOFT_CONTACT_RADIUS_MM = 0.25
+"""Radius of the patch a pad flattens onto a line or point contact, mm (the default of
+:class:`fingerplan.model.Settings`: a hard pad's Hertzian patch at about 100 N)."""
 
 HERTZ_TORSION_FACTOR = 3 * math.pi / 16
 """Torsional friction of a Hertzian (elliptic) pressure disc of radius a: mu * 3 pi a / 16."""
@@ -285,7 +286,7 @@ class Grasp:
         A rigid flat pad on a flat patch is modelled exactly by Coulomb point contacts at
         the corners of the patch's convex hull. Line and point contacts add soft-finger
         torsion about their normal: ``torsional_mu`` defaults to :func:`soft_torsion` of
-        ``mu`` with a contact radius of :data:`SOFT_CONTACT_RADIUS_MM` (0.177 mm at
+        ``mu`` with a contact radius of :data:`SOFT_CONTACT_RADIUS_MM` (0.044 mm at
         mu = 0.3), applied at each line end and at each point.
 
         Parameters

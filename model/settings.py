@@ -51,8 +51,12 @@ class Settings:
         through the descent and the closing, mm: no grasp may rest on a fingertip's end
         face or side.
     soft_contact_radius : float
-        Radius of the patch an elastic pad flattens onto a line or point contact, mm; it
-        sets those contacts' torsional friction ``(3 pi / 16) mu a`` (a Hertzian disc).
+        Radius of the patch a pad flattens onto a line or point contact, mm; it sets those
+        contacts' torsional friction ``(3 pi / 16) mu a`` (a Hertzian disc). The default,
+        0.25 mm, is the Hertzian patch of a hard pad on an aluminium part at about 100 N
+        (0.24 mm for aluminium on aluminium, less at smaller forces); an elastomer pad
+        flattens to 1 mm or more. How much a point resists twisting is the least certain
+        number of the holding check, so the default errs towards less torsion: more force.
     torsional_mu : float or None
         Torsional friction of line and point contacts, mm (largest moment about the
         normal per newton of normal force); ``None``: from ``soft_contact_radius``.
@@ -90,7 +94,7 @@ class Settings:
     housing_clearance: float = 1.0
     contact_tolerance: float = 0.1
     part_clearance: float = 0.5
-    soft_contact_radius: float = 1.0
+    soft_contact_radius: float = 0.25
     torsional_mu: float | None = None
     weights: Weights = field(default_factory=lambda: Weights(dict(DEFAULT_WEIGHTS)))
     max_configs: int | None = None

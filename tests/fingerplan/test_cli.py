@@ -175,7 +175,7 @@ def test_grasps_json_states_the_holding_model_of_its_options(capsys, small_famil
     part = str(small_family[1])
     _, out, _ = _run(capsys, "grasps", part, "--top", "1", "--json")
     default = json.loads(out)
-    assert default["holding_model"]["soft_contact_radius"] == 1.0
+    assert default["holding_model"]["soft_contact_radius"] == 0.25
     code, out, _ = _run(capsys, "grasps", part, "--top", "1", "--json", "--torsional-mu", "0.05")
     data = json.loads(out)
     model = data["holding_model"]

@@ -121,7 +121,7 @@ def test_plan_states_its_holding_model(small_plan):
     model = data["holding_model"]
     assert model["name"] == "rigid-pad/elliptic"
     assert model["force_floor"] == data["gripper"]["force_min"] == 50.0
-    assert model["torsional_mu"] == pytest.approx(3 * np.pi / 16 * 0.3 * 1.0)
+    assert model["torsional_mu"] == pytest.approx(3 * np.pi / 16 * 0.3 * 0.25)
     for part in data["parts"]:
         grasp = part["grasp"]
         assert grasp["gripping_force"] == max(grasp["required_force"], 50.0)

@@ -252,7 +252,22 @@ def test_contacts_model():
     line = cylinders.grasps[0].contacts()
     assert len(line) == 4
     np.testing.assert_allclose(line.torsional_mu, soft_torsion(0.3))
-    assert soft_torsion(0.3) == pytest.approx(3 * math.pi / 16 * 0.3 * 1.0)
+    assert soft_torsion(0.3) == pytest.approx(3 * math.pi / 16 * 0.3 * 0.25)
+    # The holding check presses a line at the midpoints of 8 equal pieces, alike.
+    grasp = cylinders.grasps[0]
+    bed = grasp.holding_contacts()
+    assert len(bed) == 16 and bed.side.tolist() == [0] * 8 + [1] * 8
+    np.testing.assert_allclose(bed.weight, 1 / 8)
+    np.testing.assert_allclose(bed.torsional_mu, soft_torsion(0.3))
+    for side, patch in enumerate(grasp.patches):
+        samples = bed.points[bed.side == side]
+        np.testing.assert_allclose(samples.mean(axis=0), patch.mean(axis=0), atol=1e-9)
+        step = np.linalg.norm(samples[1] - samples[0])
+        assert step == pytest.approx(np.linalg.norm(patch[-1] - patch[0]) / 8)
+    # flat and point grasps are pressed at their contacts
+    box_grasp = boxes.grasps[0]
+    np.testing.assert_allclose(box_grasp.holding_contacts(0.5).points, flat.points)
+    assert len(balls.grasps[0].holding_contacts()) == 2
     _, _, balls = _search(spectrum_part("spherical", 5))
     point = balls.grasps[0].contacts(torsional_mu=0.5)
     assert len(point) == 2 and np.all(point.torsional_mu == 0.5)
