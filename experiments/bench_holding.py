@@ -1,6 +1,8 @@
 """Benchmark: the holding check's required force against the physical threshold, per part.
 
-The 35-part spectrum is planned with the EGL 90 and kit wbk-paper; for every gripped part
+The 35-part spectrum and the seeded parts of ``generated_parts.py`` (flanged bushings, keyed
+shafts, offset plates, heavy trays; 3 of each by default) are planned, each set as one
+family, with the EGL 90 and kit wbk-paper; for every gripped part
 the grasp the plan uses is taken and its required force compared with
 
 * ``before``: the same contacts under the former model (a free normal force per contact,
@@ -22,9 +24,10 @@ Prints JSON: per part the mass, grasp kind, the forces (N) and the ratios
 ``closed_form / required`` and ``simulated / required``, then their extremes over the
 parts of more than 1 g.
 
-Usage: ``python experiments/bench_holding.py [--no-simulate] [--plan-out PLAN.json]
-[--parts DIR]`` (``--parts`` keeps the spectrum's files there, so the plan can be simulated
-again later).
+Usage: ``python experiments/bench_holding.py [--set spectrum|generated|both] [--count N]
+[--no-simulate] [--plan-out PLAN.json] [--parts DIR]`` (``--plan-out`` writes
+``PLAN-spectrum.json`` and ``PLAN-generated.json``; ``--parts`` keeps the part files there,
+so the plans can be simulated again later).
 """
 
 import argparse
@@ -35,6 +38,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from generated_parts import write_generated
 from machine import machine
 from scipy.optimize import minimize
 
@@ -156,52 +160,40 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--no-simulate", action="store_true")
     ap.add_argument("--plan-out", help="write the plan's JSON here")
-    ap.add_argument("--parts", help="write the spectrum's part files here (kept)")
+    ap.add_argument("--parts", help="write the part files here (kept)")
+    ap.add_argument(
+        "--set",
+        choices=("spectrum", "generated", "both"),
+        default="both",
+        help="the paper's 35-part spectrum, the seeded parts of generated_parts.py, or both",
+    )
+    ap.add_argument("--count", type=int, default=3, help="generated parts of each kind")
     args = ap.parse_args()
     settings = Settings(time_limit=60.0)
     with tempfile.TemporaryDirectory() as scratch:
-        files = write_spectrum(args.parts or scratch)
-        start = time.perf_counter()
-        plan = plan_family(files, GRIPPER, KIT, settings).to_dict(timings=False)
-        plan_seconds = time.perf_counter() - start
-        if args.plan_out:
-            Path(args.plan_out).write_text(json.dumps(plan))
-        rows = []
-        for part in plan["parts"]:
-            row = {"part": part["name"], "mass_g": round(1e3 * part["mass"], 3)}
-            if part["status"] != "gripped":
-                rows.append({**row, "status": part["status"], "reason": part.get("reason")})
-                continue
-            grasp = part["grasp"]
-            points, normals, mu, torsion, com = rest_contacts(part)
-            mass, safety = part["mass"], settings.safety
-            after = grasp["required_force"]
-            row.update(
-                status="gripped",
-                configuration=part["configuration"],
-                kind=grasp["kind"],
-                required_force=after,
-                gripping_force=grasp["gripping_force"],
-                before=round(before_force(points, normals, mu, torsion, com, mass, safety), 6),
-            )
-            exact = closed_form(points, normals, mu, torsion, com, mass, safety)
-            if exact is not None:
-                row["closed_form"] = round(exact, 6)
-                row["closed_form_over_required"] = round(exact / after, 4)
-            line = uniform_line(part, points, normals, com, mass, safety)
-            if line is not None:
-                row["uniform_line"] = round(line, 6)
-            if not args.no_simulate:
-                force = simulated(plan, part["name"])
-                if isinstance(force, str):
-                    row["simulation_error"] = force
-                elif force is not None:
-                    row["simulated"] = round(force, 6)
-                    row["simulated_over_required"] = round(force / after, 4)
-            rows.append(row)
+        root = Path(args.parts or scratch)
+        families = {}
+        if args.set in ("spectrum", "both"):
+            families["spectrum"] = write_spectrum(root / "spectrum")
+        if args.set in ("generated", "both"):
+            families["generated"] = write_generated(root / "generated", args.count, seed=0)
+        rows, plans, plan_seconds = [], {}, {}
+        for family, files in families.items():
+            start = time.perf_counter()
+            plan = plan_family(files, GRIPPER, KIT, settings).to_dict(timings=False)
+            plan_seconds[family] = round(time.perf_counter() - start, 1)
+            plans[family] = plan
+            if args.plan_out:
+                out = Path(args.plan_out)
+                out.with_name(f"{out.stem}-{family}{out.suffix}").write_text(json.dumps(plan))
+            rows += family_rows(plan, family, settings, not args.no_simulate)
 
-    def extremes(key):
-        values = [r[key] for r in rows if key in r and r["mass_g"] > 1.0]
+    def extremes(key, kinds=None):
+        values = [
+            r[key]
+            for r in rows
+            if key in r and r["mass_g"] > 1.0 and (kinds is None or r["kind"] in kinds)
+        ]
         return {"min": min(values), "max": max(values), "parts": len(values)} if values else None
 
     print(
@@ -211,22 +203,65 @@ def main():
                 "machine": machine(),
                 "gripper": GRIPPER,
                 "kit": KIT,
-                "holding_model": plan["holding_model"],
-                "plan": {
-                    "gripped": plan["objective"]["gripped"],
-                    "configurations": plan["objective"]["configurations"],
-                    "utility": plan["objective"]["utility"],
-                    "seconds": round(plan_seconds, 1),
+                "holding_model": next(iter(plans.values()))["holding_model"],
+                "plans": {
+                    family: {
+                        "gripped": plan["objective"]["gripped"],
+                        "parts": len(plan["parts"]),
+                        "configurations": plan["objective"]["configurations"],
+                        "utility": plan["objective"]["utility"],
+                        "seconds": plan_seconds[family],
+                    }
+                    for family, plan in plans.items()
                 },
                 "parts": rows,
                 "over_1_g": {
                     "closed_form_over_required": extremes("closed_form_over_required"),
                     "simulated_over_required": extremes("simulated_over_required"),
+                    "simulated_over_required_flat": extremes("simulated_over_required", {"flat"}),
                 },
             },
             indent=2,
         )
     )
+
+
+def family_rows(plan: dict, family: str, settings: Settings, simulate: bool) -> list:
+    """The benchmark's rows of one planned family: per part its forces and ratios."""
+    rows = []
+    for part in plan["parts"]:
+        row = {"family": family, "part": part["name"], "mass_g": round(1e3 * part["mass"], 3)}
+        if part["status"] != "gripped":
+            rows.append({**row, "status": part["status"], "reason": part.get("reason")})
+            continue
+        grasp = part["grasp"]
+        points, normals, mu, torsion, com = rest_contacts(part)
+        mass, safety = part["mass"], settings.safety
+        after = grasp["required_force"]
+        row.update(
+            status="gripped",
+            configuration=part["configuration"],
+            kind=grasp["kind"],
+            required_force=after,
+            gripping_force=grasp["gripping_force"],
+            before=round(before_force(points, normals, mu, torsion, com, mass, safety), 6),
+        )
+        exact = closed_form(points, normals, mu, torsion, com, mass, safety)
+        if exact is not None:
+            row["closed_form"] = round(exact, 6)
+            row["closed_form_over_required"] = round(exact / after, 4)
+        line = uniform_line(part, points, normals, com, mass, safety)
+        if line is not None:
+            row["uniform_line"] = round(line, 6)
+        if simulate:
+            force = simulated(plan, part["name"])
+            if isinstance(force, str):
+                row["simulation_error"] = force
+            elif force is not None:
+                row["simulated"] = round(force, 6)
+                row["simulated_over_required"] = round(force / after, 4)
+        rows.append(row)
+    return rows
 
 
 if __name__ == "__main__":

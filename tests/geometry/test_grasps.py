@@ -267,8 +267,8 @@ def test_contacts_model():
     # flat and point grasps are pressed at their contacts
     box_grasp = boxes.grasps[0]
     np.testing.assert_allclose(box_grasp.holding_contacts(0.5).points, flat.points)
-    assert len(balls.grasps[0].holding_contacts()) == 2
     _, _, balls = _search(spectrum_part("spherical", 5))
+    assert len(balls.grasps[0].holding_contacts()) == 2
     point = balls.grasps[0].contacts(torsional_mu=0.5)
     assert len(point) == 2 and np.all(point.torsional_mu == 0.5)
     np.testing.assert_allclose(balls.grasps[0].contact_points(), balls.grasps[0].points)
