@@ -7,7 +7,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fingerplan.geometry.grasps import HERTZ_TORSION_FACTOR, Contacts, Grasp, soft_torsion
+from fingerplan.geometry.grasps import (
+    HERTZ_TORSION_FACTOR,
+    LINE_SAMPLES,
+    Contacts,
+    Grasp,
+    soft_torsion,
+)
 from fingerplan.model import Gripper, Settings
 from fingerplan.solvers.epsilon import epsilon_bracket
 from fingerplan.solvers.holding import HOLDING_MODEL, holding_check
@@ -112,7 +118,11 @@ def holding_model(settings: Settings, gripper: Gripper) -> dict:
     return {
         "name": "/".join(HOLDING_MODEL),
         "normal_forces": "rigid pads: affine over each pad's contacts, the two pads' "
-        "gradients opposite",
+        "gradients opposite; a line pressed through a uniform elastic layer (Winkler), "
+        "each of its pieces as stiff as its length",
+        "contacts": f"line: the midpoints of {LINE_SAMPLES} equal pieces of each line; "
+        "flat: the corners of each pad's contact polygon; point: the point",
+        "line_samples": LINE_SAMPLES,
         "friction": "one elliptic cone over sliding and torsion per contact",
         "mu": float(settings.mu),
         "torsional_mu": round(torsion, 9),
@@ -120,7 +130,7 @@ def holding_model(settings: Settings, gripper: Gripper) -> dict:
         if settings.torsional_mu is not None
         else f"soft_contact_radius (3 pi / 16 = {HERTZ_TORSION_FACTOR:.6f} mu a)",
         "soft_contact_radius": float(settings.soft_contact_radius),
-        "torsion_at": "line ends and point contacts; none at the corners of flat patches",
+        "torsion_at": "line samples and point contacts; none on flat patches",
         "load_cases": "safety x weight along +x, -x, +y, -y, +z, -z of the resting frame",
         "safety": float(settings.safety),
         "force_floor": float(gripper.force_min),
@@ -161,15 +171,17 @@ def grasp_quality(
         torque_scale,
         contacts.torsional_mu,
     )
-    hold = holding_check(len(contacts), contacts.soft).check(
-        contacts.points,
-        contacts.normals,
-        contacts.mu,
+    bed = grasp.holding_contacts(settings.mu, torsional_coefficient(settings))
+    hold = holding_check(len(bed), bed.soft).check(
+        bed.points,
+        bed.normals,
+        bed.mu,
         center_of_mass,
         mass_kg,
         gripper.force_max,
-        contacts.torsional_mu,
-        side=contacts.side,
+        bed.torsional_mu,
+        side=bed.side,
+        weight=bed.weight,
         safety=settings.safety,
     )
     return GraspQuality(

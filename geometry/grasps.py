@@ -118,8 +118,13 @@ LINE_STEPS_PER_PAD = 48
 TIE_FRACTION = 0.005
 """Pad positions covering within this fraction of the pad area of the best are a tie."""
 
-SOFT_CONTACT_RADIUS_MM = 1.0
-"""Radius of the patch an elastic pad flattens onto a line or point contact."""
+LINE_SAMPLES = 8
+"""Samples of a line contact's elastic bed for the holding check (see
+:meth:`Grasp.holding_contacts`)."""
+
+SOFT_CONTACT_RADIUS_MM = 0.25
+"""Radius of the patch a pad flattens onto a line or point contact, mm (the default of
+:class:`fingerplan.model.Settings`: a hard pad's Hertzian patch at about 100 N)."""
 
 HERTZ_TORSION_FACTOR = 3 * math.pi / 16
 """Torsional friction of a Hertzian (elliptic) pressure disc of radius a: mu * 3 pi a / 16."""
@@ -207,6 +212,10 @@ class Contacts:
         force); zero for the corners of a flat patch.
     side : (n,) int
         0 or 1: the pad (grasp point) each contact belongs to.
+    weight : (n,) float
+        Share of its pad's elastic bed each contact stands for (its part of the contact's
+        length or area; see :meth:`Grasp.holding_contacts`), 1 for every contact when not
+        given: each contact is as stiff as any other.
     """
 
     points: np.ndarray
@@ -214,11 +223,14 @@ class Contacts:
     mu: np.ndarray
     torsional_mu: np.ndarray
     side: np.ndarray
+    weight: np.ndarray | None = None
 
     def __post_init__(self):
         for name in ("points", "normals", "mu", "torsional_mu"):
             object.__setattr__(self, name, _frozen(getattr(self, name)))
         object.__setattr__(self, "side", _frozen(self.side, np.int64))
+        weight = np.ones(len(self.points)) if self.weight is None else self.weight
+        object.__setattr__(self, "weight", _frozen(weight))
 
     def __len__(self) -> int:
         return len(self.points)
@@ -320,7 +332,7 @@ class Grasp:
         A rigid flat pad on a flat patch is modelled exactly by Coulomb point contacts at
         the corners of the patch's convex hull. Line and point contacts add soft-finger
         torsion about their normal: ``torsional_mu`` defaults to :func:`soft_torsion` of
-        ``mu`` with a contact radius of :data:`SOFT_CONTACT_RADIUS_MM` (0.177 mm at
+        ``mu`` with a contact radius of :data:`SOFT_CONTACT_RADIUS_MM` (0.044 mm at
         mu = 0.3), applied at each line end and at each point.
 
         Parameters
@@ -345,6 +357,57 @@ class Grasp:
             mu=np.full(n, float(mu)),
             torsional_mu=np.full(n, gamma),
             side=sides,
+        )
+
+
+    def holding_contacts(
+        self,
+        mu: float = 0.3,
+        torsional_mu: float | None = None,
+        line_samples: int = LINE_SAMPLES,
+    ) -> Contacts:
+        """Return the contacts the holding check presses.
+
+        **Line**: each pad is a rigid plate on a uniform elastic layer (a Winkler
+        foundation) pressing the line: the pressure along it follows the part's rigid
+        motion, affine along the line and, summed over both pads, the same everywhere on
+        it, whatever the part's tilt. The line is sampled at the midpoints of
+        ``line_samples`` equal pieces (equal weights), each with soft-finger torsion
+        ``torsional_mu`` (as :meth:`contacts`); 8 samples are within 1 % of the continuous
+        line. Lumped at its two ends, a line would resist a moment about the jaw axis with
+        its whole squeeze at the longest lever, twice as well as it can.
+
+        **Flat** and **point**: :meth:`contacts`, the corners of each pad's contact polygon
+        (a stiff pad on a flat face can tip onto any edge of it) and the points.
+
+        Parameters
+        ----------
+        mu : float
+        torsional_mu : float, optional
+            Torsional coefficient of line and point contacts, mm (default as
+            :meth:`contacts`).
+        line_samples : int
+
+        Returns
+        -------
+        Contacts
+            With ``weight``: each line's samples share 1.
+        """
+        if torsional_mu is None:
+            torsional_mu = soft_torsion(mu)
+        if self.kind != "line":
+            return self.contacts(mu, torsional_mu)
+        t = (np.arange(line_samples) + 0.5) / line_samples
+        points = np.vstack([p[0] + np.outer(t, p[-1] - p[0]) for p in self.patches])
+        side = np.repeat([0, 1], line_samples)
+        n = len(side)
+        return Contacts(
+            points=points,
+            normals=self.normals[side],
+            mu=np.full(n, float(mu)),
+            torsional_mu=np.full(n, float(torsional_mu)),
+            side=side,
+            weight=np.full(n, 1.0 / line_samples),
         )
 
 

@@ -64,10 +64,10 @@ import pytest
 import trimesh
 from scipy.optimize import brentq, minimize, minimize_scalar
 
-from fingerplan.geometry.grasps import HERTZ_TORSION_FACTOR, find_grasps
+from fingerplan.geometry.grasps import HERTZ_TORSION_FACTOR, LINE_SAMPLES, find_grasps
 from fingerplan.geometry.mesh import load_part
 from fingerplan.geometry.pose import pose_from_matrix
-from fingerplan.model import Settings, load_gripper
+from fingerplan.model import InputError, Settings, load_gripper
 from fingerplan.quality import grasp_quality
 from fingerplan.solvers.holding import HoldingCheck, check_forces, load_wrenches
 
@@ -181,6 +181,14 @@ def _flanged_bushing():
     return mesh
 
 
+def _line_places_threshold(z, e):
+    """Least F for places at ``z`` along a line, F / len(z) each, no torsion, gravity
+    across the line with the centre of mass at ``e``: support functions in (force,
+    moment about the centre of mass) space."""
+    blocks = [np.array([[MU], [-(zj - e) * MU]]) / len(z) for zj in z]
+    return _support_threshold(blocks, np.array([W, 0.0]), (np.eye(2)[0], np.eye(2)[1]))
+
+
 def test_flanged_part_gripped_below_its_flange():
     part = load_part(_flanged_bushing(), name="bushing")
     pose = pose_from_matrix(part, np.eye(4))
@@ -193,17 +201,26 @@ def test_flanged_part_gripped_below_its_flange():
     assert e > length / 2  # the heavy flange lies above the contact line
     gripper = load_gripper("schunk-egl-90")
     weight = SAFETY * part.mass * G
+    scale = weight / W  # the helpers' load is W
     settings = Settings(torsional_mu=0.0)
     quality = grasp_quality(shaft, com, part.max_radius, part.mass, gripper, settings)
-    assert quality.required_force == pytest.approx(weight / MU * (1 + 2 * e / length), rel=1e-4)
+    # The pads' beds press the line's 8 pieces alike, each at its midpoint.
+    z = ((np.arange(LINE_SAMPLES) + 0.5) / LINE_SAMPLES - 0.5) * length
+    assert quality.required_force == pytest.approx(scale * _line_places_threshold(z, e), rel=1e-5)
+    uniform = weight / MU * (math.sqrt(1 + (2 * e / length) ** 2) + 2 * e / length)
+    assert uniform * (1 - 1e-6) <= quality.required_force <= 1.015 * uniform
+    # Lumped at its two ends the line would need (W / mu)(1 + 2e / L), and with free normal
+    # forces per contact (W / mu) 2e / L: both hold the moment better than any real line.
     contacts = shaft.contacts(MU, 0.0)
+    lumped = HoldingCheck(4, torsion=False).check(
+        contacts.points, contacts.normals, MU, com, part.mass, 1e4
+    )
+    assert lumped.required_force == pytest.approx(weight / MU * (1 + 2 * e / length), rel=1e-4)
     free = HoldingCheck(4, torsion=False, normals="free", cone="separate").check(
         contacts.points, contacts.normals, MU, com, part.mass, 1e4
     )
     assert free.required_force == pytest.approx(weight / MU * 2 * e / length, rel=1e-4)
-    # the free model's shortfall: a factor 1 + L / (2 e)
-    ratio = quality.required_force / free.required_force
-    assert ratio == pytest.approx(1 + length / (2 * e), rel=1e-4)
+    assert free.required_force < lumped.required_force < quality.required_force
 
 
 @pytest.mark.parametrize("h", [0.0, 0.2, 1.0, 5.0])
@@ -278,3 +295,31 @@ def test_flat_grasp_far_from_the_center_of_mass():
     # normal forces let the corners pretend.
     assert rigid.required_force > 3 * W / MU
     assert free.required_force < rigid.required_force / 1.05
+
+
+def test_contacts_press_by_their_share_of_the_bed():
+    # Two places along a line, one standing for three times the length of the other: each
+    # contact presses with its share times an affine law, the two pads' gradients opposite.
+    points, normals = _line(10.0)
+    weight = np.array([0.75, 0.25, 0.75, 0.25])
+    side = (points[:, 0] < 0).astype(int)
+    com = np.array([0.0, 0.0, 2.5])  # the stiffness-weighted middle of the line
+    result = HoldingCheck(4, torsion=False).check(
+        points, normals, MU, com, MASS, 1e5, side=side, weight=weight, safety=SAFETY
+    )
+    # gravity along the line: pure sliding, F = W / mu
+    assert result.direction_forces[4] == pytest.approx(W / MU, rel=1e-5)
+    per_share = result.contact_forces[:, 0] / weight
+    assert per_share[0] - per_share[1] == pytest.approx(per_share[3] - per_share[2], abs=1e-6)
+    wrench = load_wrenches(MASS, SAFETY)[:, result.worst_direction]
+    residual, violation = check_forces(
+        points, normals, MU, com, result.contact_forces, wrench, side=side, weight=weight
+    )
+    assert residual < 1e-5 * W and violation < 1e-5 * W
+    # the same forces are no rigid pads' without their shares
+    _, unweighted = check_forces(points, normals, MU, com, result.contact_forces, wrench, side=side)
+    assert unweighted > 1e-3 * W
+    with pytest.raises(InputError, match="weight"):
+        HoldingCheck(4, torsion=False).check(
+            points, normals, MU, com, MASS, 1e5, side=side, weight=np.array([1.0, 0, 1, 1])
+        )
