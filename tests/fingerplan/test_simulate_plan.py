@@ -17,9 +17,13 @@ from fingerplan.physics.cases import simulate_part
 from fingerplan.physics.check import check_simulation
 
 WEAK = Path(__file__).parents[1] / "data" / "weak-gripper.toml"
-"""The EGL 90 with 0.06 N of gripping force: the holding check grips a 0.3 g sphere with
-it, the simulation sees the sphere slip (a point contact's torsion is all that carries
-the weight's torque, and near the threshold it gives)."""
+"""The EGL 90 with 0.014 N of gripping force. Planned with ``safety=1`` (:data:`LEAN`), the
+holding check grips a 0.3 g sphere with it (0.0099 N resists its weight in every
+direction), and the simulation, whose nominal case shakes the part with 1 g beyond
+gravity, sees it drop; a 0.18 g plate, needing less, holds in both."""
+
+LEAN = {"safety": 1.0}
+"""Settings that claim only the part's weight, not twice it."""
 
 
 @pytest.fixture(autouse=True)
@@ -131,7 +135,9 @@ def test_plan_simulate_verify_writes_checkable_simulations_and_the_report(tmp_pa
 @pytest.mark.slow
 def test_reject_cuts_every_grasp_that_slips_in_simulation(tmp_path):
     paths = _files(tmp_path, ["flat-1", "spherical-1"])
-    verified = plan_family(paths, WEAK, "wbk-paper", Settings(time_limit=10, simulate="verify"))
+    verified = plan_family(
+        paths, WEAK, "wbk-paper", Settings(time_limit=10, simulate="verify", **LEAN)
+    )
     flat, sphere = verified.parts
     assert flat.simulation.verdict == "holds"
     assert sphere.status == "gripped" and sphere.simulation.verdict in ("slips", "drops")
@@ -140,7 +146,9 @@ def test_reject_cuts_every_grasp_that_slips_in_simulation(tmp_path):
     data["settings"]["simulate"] = "reject"  # what reject promises, this plan does not keep
     assert any("simulate is reject, yet its grasp" in p for p in check_plan(data))
 
-    rejected = plan_family(paths, WEAK, "wbk-paper", Settings(time_limit=10, simulate="reject"))
+    rejected = plan_family(
+        paths, WEAK, "wbk-paper", Settings(time_limit=10, simulate="reject", **LEAN)
+    )
     flat, sphere = rejected.parts
     assert flat.status == "gripped" and flat.simulation.verdict == "holds"
     assert sphere.status == "ungrippable" and sphere.simulation is None
@@ -160,7 +168,7 @@ def test_the_verifier_gives_the_same_verdicts_on_worker_processes(tmp_path):
     from fingerplan.verify import CandidatePool, SimulationVerifier
 
     paths = _files(tmp_path, ["flat-1", "spherical-1"])
-    problem = Problem.build(WEAK, "wbk-paper", Settings(simulate="reject"))
+    problem = Problem.build(WEAK, "wbk-paper", Settings(simulate="reject", **LEAN))
     prepared = prepare(problem, paths)
     groups = []
     for p, cand in enumerate(prepared.candidates):
