@@ -562,6 +562,7 @@ def design_inserts(
     gripper=None,
     settings: Settings | None = None,
     where_needed: bool = False,
+    designed: dict | None = None,
 ) -> InsertDesign:
     """Design the inserts of an existing plan.
 
@@ -581,7 +582,11 @@ def design_inserts(
         Only for the parts whose pad grasp needs more than ``settings.insert_margin`` of
         the gripper's largest force, and only where the insert holds them with less force
         than the pads (the others keep their pads, with the reason); by default for every
-        gripped part.
+        gripped part. A part gripped by inserts only (grasp kind ``"insert"``) always gets
+        them, without a force limit.
+    designed : dict, optional
+        ``{name: PartInsert}``: parts' own insert pairs already designed at their grasp
+        (the insert-only parts, as the planner found them); the others are designed here.
 
     Returns
     -------
@@ -611,9 +616,13 @@ def design_inserts(
         solo = []
         for name in config["parts"]:
             part = next(p for p in data["parts"] if p["name"] == name)
+            only = part["grasp"].get("kind") == "insert"
             pad_force = part["grasp"].get("required_force")
-            pad_force = float("inf") if pad_force is None else float(pad_force)
+            pad_force = float("inf") if pad_force is None or only else float(pad_force)
             limit = settings.insert_margin * gripper.force_max
+            if only and designed and name in designed:
+                solo.append(designed[name])
+                continue
             if where_needed and pad_force <= limit:
                 report[name] = _pads(
                     cid,
@@ -625,13 +634,15 @@ def design_inserts(
             if isinstance(mesh, str) or mesh is None:
                 report[name] = _pads(cid, f"the part file cannot be read: {mesh}")
                 continue
+            # An insert-only part is placed from where its bare pads would stand.
+            at = part["grasp"]["bare_pads"] if only else part
             result = design_part_insert(
                 name,
                 mesh,
                 part["part_to_gripper"],
                 part["pose"],
-                float(part["jaw_x"]),
-                float(part["pre_grasp_jaw_x"]),
+                float(at["jaw_x"]),
+                float(at["pre_grasp_jaw_x"]),
                 float(part["grasp"]["width"]),
                 frames,
                 kit,
@@ -641,7 +652,7 @@ def design_inserts(
                 center_of_mass=part["center_of_mass"],
                 torque_scale=float(part["grasp"]["torque_scale"]),
             )
-            if where_needed:
+            if where_needed and not only:
                 result = replace(result, force_limit=IMPROVEMENT * pad_force)
             if (
                 result.ok
@@ -670,7 +681,7 @@ def design_inserts(
     return InsertDesign(tuple(inserts), report, groups, time.perf_counter() - start)
 
 
-def plan_inserts(plan: Plan) -> Plan:
+def plan_inserts(plan: Plan, stages=None) -> Plan:
     """Return a plan with the inserts its settings ask for (``settings.inserts``).
 
     ``never`` returns the plan unchanged. ``always`` designs inserts for every gripped
@@ -681,9 +692,16 @@ def plan_inserts(plan: Plan) -> Plan:
     with the reason. The STL files are named ``insert-<id>.stl`` and are written beside the
     plan.json (:func:`fingerplan.outputs.write_insert_stls`).
 
+    Given the parts' stages, the parts the pads leave ungripped are first tried with
+    inserts on the plan's configurations (:mod:`fingerplan.insert_grasps`); those an
+    insert grasp holds are gripped with it (grasp kind ``"insert"``) and share the
+    configuration's insert pairs like the others.
+
     Parameters
     ----------
     plan : Plan
+    stages : sequence of PartGrasps, optional
+        The parts' stages in the plan's part order (without them, no part is added).
 
     Returns
     -------
@@ -700,6 +718,32 @@ def plan_inserts(plan: Plan) -> Plan:
             "no insert: add a [tip.insert] table to the kit file",
             "--inserts",
         )
+    from fingerplan.insert_grasps import insert_grips, with_insert_grips
+
+    start = time.perf_counter()
+    chosen, tried, searched = insert_grips(plan, stages) if stages is not None else ({}, {}, {})
+    pads_plan = plan
+    while True:
+        plan = with_insert_grips(pads_plan, stages, chosen, tried)
+        design = _design_for(plan, mode, {n: f.design for n, f in chosen.items()})
+        lost = [
+            n for n in chosen if design.parts.get(n) is None or design.parts[n].status != "insert"
+        ]
+        if not lost:
+            break
+        for name in lost:  # its own pair failed after all: it stays ungripped, with the reason
+            outcome = design.parts.get(name)
+            tried[name] = outcome.reason if outcome is not None else "no insert pair serves it"
+            del chosen[name]
+    named = tuple(_with_file(i, f"insert-{i.id}.stl") for i in design.inserts)
+    design = InsertDesign(named, design.parts, design.groups, time.perf_counter() - start)
+    timings = {**plan.timings, "inserts": design.seconds}
+    if searched:
+        timings["insert_grasps"] = sum(searched.values())
+    return replace(plan, inserts=design, timings=timings)
+
+
+def _design_for(plan: Plan, mode: str, designed: dict) -> InsertDesign:
     meshes = {}
     for part in plan.parts:
         view = plan.scenes.get(part.name)
@@ -708,18 +752,15 @@ def plan_inserts(plan: Plan) -> Plan:
         gripper_to_file = np.linalg.inv(part.grip.part_to_gripper)
         vertices = trimesh.transform_points(view["vertices"], gripper_to_file)
         meshes[part.name] = trimesh.Trimesh(vertices, view["faces"], process=False)
-    design = design_inserts(
+    return design_inserts(
         plan.to_dict(timings=False),
         meshes,
         kit=plan.kit,
         gripper=plan.gripper,
         settings=plan.settings,
         where_needed=mode == "where-needed",
+        designed=designed,
     )
-    named = tuple(_with_file(i, f"insert-{i.id}.stl") for i in design.inserts)
-    design = InsertDesign(named, design.parts, design.groups, design.seconds)
-    timings = {**plan.timings, "inserts": design.seconds}
-    return replace(plan, inserts=design, timings=timings)
 
 
 def _pads(configuration, reason) -> InsertOutcome:

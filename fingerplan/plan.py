@@ -113,7 +113,11 @@ def grasp_json(grasp: PlacedGrasp) -> dict:
         if contacts.torsional_mu[i] > 0:
             item["torsional_mu"] = float(contacts.torsional_mu[i])
         items.append(item)
+    extra = {}
+    if grasp.bare_pads is not None:
+        extra["bare_pads"] = {k: round(float(v), DIGITS) for k, v in grasp.bare_pads.items()}
     return {
+        **extra,
         "kind": grasp.kind,
         "points": rounded(grasp.points),
         "normals": rounded(grasp.normals),
@@ -229,8 +233,8 @@ def _objective_json(o: Objective) -> dict:
         "utility": round(o.utility, DIGITS),
         "mean_utility": None if o.mean_utility is None else round(o.mean_utility, DIGITS),
         "module_changes": o.module_changes,
-        "bound": round(o.bound, DIGITS),
-        "gap": round(o.gap, DIGITS),
+        "bound": None if o.bound is None else round(o.bound, DIGITS),
+        "gap": None if o.gap is None else round(o.gap, DIGITS),
     }
 
 

@@ -420,7 +420,7 @@ def plan(
         if problem.settings.inserts != "never":
             from fingerplan.inserts import plan_inserts
 
-            planned = plan_inserts(planned)
+            planned = plan_inserts(planned, prepared.stages)
         timings = {**prepared.timings, **planned.timings}
         timings["total"] = time.perf_counter() - prepared.started
         interrupted = planned.interrupted or (stop is not None and stop.requested)

@@ -96,7 +96,7 @@ class PlacedGrasp:
 
     Attributes
     ----------
-    kind : {"flat", "line", "point"}
+    kind : {"flat", "line", "point", "insert"}
     points, normals : (2, 3) float
         Grasp points and the surface normals there (into the part), file frame.
     width : float
@@ -109,6 +109,11 @@ class PlacedGrasp:
         Largest distance from the centre of mass to the part, mm (torques are over it).
     quality : GraspQuality
         Epsilon bracket and holding check.
+    bare_pads : mapping or None
+        An insert grasp (kind ``"insert"``) only: where the bare pads would touch the
+        part's extremes (``jaw_x``, ``pre_grasp_jaw_x``, mm), from which the insert grasp
+        is placed, at ``height`` mm above the table with the grasp axis turned ``angle``
+        degrees from the resting frame's x; ``points`` are those extremes.
     """
 
     kind: str
@@ -119,6 +124,7 @@ class PlacedGrasp:
     contacts: Contacts
     torque_scale: float
     quality: GraspQuality
+    bare_pads: Mapping[str, float] | None = None
 
     @classmethod
     def of(
@@ -326,9 +332,10 @@ class Objective(_JsonFields):
         Per gripped part.
     module_changes : int
         Over the setup order.
-    bound : float
-        Proven upper bound on the utility at this number of configurations.
-    gap : float
+    bound : float or None
+        Proven upper bound on the utility at this number of configurations (None where
+        parts were added to the pad cover with inserts: that step is not bounded).
+    gap : float or None
         ``(bound - utility) / bound``.
     """
 
@@ -337,8 +344,8 @@ class Objective(_JsonFields):
     utility: float
     mean_utility: float | None
     module_changes: int
-    bound: float
-    gap: float
+    bound: float | None
+    gap: float | None
 
 
 _STAGE_KEYS = ("stage", "status", "objective", "bound", "iterations", "seconds")
