@@ -8,7 +8,8 @@ What is checked:
   per-finger counts, the left finger the mirror of the right;
 * per gripped part: the jaw lies in the stroke; the module boxes are what the kit's
   kinematics give at that jaw position; the pads sit on the grasp points that
-  ``part_to_gripper`` carries into the gripper frame, facing each other along x; the grasp
+  ``part_to_gripper`` carries into the gripper frame, facing each other along x (a part
+  gripped by inserts only: :func:`fingerplan.insert_grasps.check_insert_grasp`); the grasp
   normals point along the jaw axis; nothing passes the table; and, when the part file can
   be read, the part rests on the table, stays clear of the housing and no module box enters
   it at the grasp or along the motion (sampled with trimesh, independently of FCL): faces
@@ -200,7 +201,9 @@ def check_plan(plan, meshes=None, sample: int = 6, directory=None) -> list:
                 problems.append(f"{where}: configuration {cid} does not list it exactly once")
             if any(b.startswith(f"configuration {cid}:") for b in broken):
                 continue
-            problems += _check_part(part, configs[cid], kit, gripper, settings, meshes, sample)
+            problems += _check_part(
+                part, configs[cid], kit, gripper, settings, meshes, sample, data
+            )
         elif status in (PartStatus.UNGRIPPABLE, PartStatus.FAILED):
             if not part.get("reason"):
                 problems.append(f"{where}: {status} without a reason")
@@ -249,7 +252,7 @@ def _rigid(matrix) -> bool:
     )
 
 
-def _check_part(part, config, kit, gripper, settings, meshes, sample) -> list:
+def _check_part(part, config, kit, gripper, settings, meshes, sample, plan_data=None) -> list:
     from fingerplan.geometry.kinematics import finger_boxes, forward_kinematics, mirror_x
     from fingerplan.model import SequenceSet
 
@@ -283,7 +286,14 @@ def _check_part(part, config, kit, gripper, settings, meshes, sample) -> list:
     grasp = part["grasp"]
     points = np.asarray(grasp["points"], float) @ rot.T + move
     near = TOLERANCES.check_contact
-    if not np.allclose(points[0], expect["right"], atol=near) or not np.allclose(
+    if grasp.get("kind") == "insert":
+        # Gripped by inserts: the grasp points are where the bare pads would touch, and the
+        # inserts stand between them and the pads.
+        from fingerplan.insert_grasps import check_insert_grasp
+        from fingerplan.inserts import _settings
+
+        problems += check_insert_grasp(part, plan_data or {}, kit, pad, _settings(plan_data or {}))
+    elif not np.allclose(points[0], expect["right"], atol=near) or not np.allclose(
         points[1], expect["left"], atol=near
     ):
         problems.append(f"{where}: the pads are not on the grasp points")

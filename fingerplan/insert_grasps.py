@@ -574,3 +574,170 @@ def with_insert_grips(plan: Plan, stages, chosen: dict, tried: dict) -> Plan:
         status=status,
         scenes=scenes,
     )
+
+
+# -- checks ---------------------------------------------------------------------------------
+
+
+def check_insert_grasp(part: dict, data: dict, kit, pad, settings: Settings) -> list:
+    """Re-check a part gripped by inserts only, from plan.json (without the designer).
+
+    The grasp points sit where the bare pads touch the part at ``bare_pads``; the insert
+    grasp's jaw stands the blank's thickness less a depth the wall allows further open;
+    an insert pair of its configuration serves it at that jaw, and the part's contacts are
+    the ones that pair states; the blank stays off the table; and the part's contacts hold
+    it at its stated gripping force (the insert holding model, recomputed: the part's
+    weight times the safety factor in every axis direction of its resting frame) with an
+    epsilon bracket that meets the stated one. The insert solids and the motion against
+    them are :func:`~fingerplan.inserts.check_inserts`'s.
+
+    Parameters
+    ----------
+    part : dict
+        The part's plan.json entry (grasp kind ``"insert"``).
+    data : dict
+        The whole plan.json.
+    kit : Kit
+    pad : (3,) float
+        The right pad's centre relative to the jaw, mm (the configuration's kinematics).
+    settings : Settings
+
+    Returns
+    -------
+    list of str
+    """
+    from fingerplan.inserts import insert_quality
+
+    where = f"part {part['name']}"
+    problems = []
+    spec = kit.tip.insert
+    grasp = part["grasp"]
+    bare = grasp.get("bare_pads")
+    if spec is None:
+        return [f"{where}: gripped by inserts, but the kit declares no insert blank"]
+    if not isinstance(bare, dict):
+        return [f"{where}: an insert grasp without its bare_pads"]
+    transform = np.asarray(part["part_to_gripper"], float)
+    points = trimesh.transform_points(np.asarray(grasp["points"], float), transform)
+    x = float(bare["jaw_x"]) + pad[0]
+    expect = np.array([[x, pad[1], pad[2]], [-x, pad[1], pad[2]]])
+    if not np.allclose(points, expect, atol=1e-3):
+        problems.append(f"{where}: the grasp points are not where the bare pads touch")
+    jaw = float(part["jaw_x"])
+    depth = float(bare["jaw_x"]) + spec.thickness - jaw
+    if not -1e-6 <= depth <= ig.max_depth(spec, float(grasp["width"])) + 1e-6:
+        problems.append(f"{where}: it would sit {depth:.3f} mm deep in the inserts")
+    outcome = next((o for o in data.get("insert_parts", []) if o["part"] == part["name"]), None)
+    if outcome is None or outcome.get("status") != "insert":
+        return problems + [f"{where}: gripped by inserts, but no insert pair serves it"]
+    served = [
+        (entry, s)
+        for entry in data.get("inserts", [])
+        if entry.get("pair") == outcome.get("pair")
+        for s in entry.get("served", [])
+        if s.get("part") == part["name"]
+    ]
+    fingers = sorted(entry.get("finger") for entry, _s in served)
+    if fingers != ["left", "right"]:
+        return problems + [f"{where}: its insert pair {outcome.get('pair')} is not two inserts"]
+    stated = []
+    table = float(part["table_z"])
+    lo, hi = ig.blank_box(spec)
+    corners = np.array(
+        [[a, b, c] for a in (lo[0], hi[0]) for b in (lo[1], hi[1]) for c in (0, hi[2])]
+    )
+    for entry, s in served:
+        if entry.get("configuration") != part.get("configuration"):
+            problems.append(f"{where}: its insert belongs to another configuration")
+        if (
+            abs(float(s["jaw_x"]) - jaw) > 1e-6
+            or abs(float(s["pre_grasp_jaw_x"]) - float(part["pre_grasp_jaw_x"])) > 1e-6
+        ):
+            problems.append(f"{where}: its insert grasp stands at another jaw than it")
+        pose = np.asarray(s["tip_to_gripper"], float) @ np.asarray(entry["insert_to_tip"], float)
+        if (
+            trimesh.transform_points(corners, pose)[:, 2].max()
+            > table - settings.table_clearance + 1e-6
+        ):
+            problems.append(f"{where}: the {entry['finger']} insert reaches the table")
+        stated += [(c["point"], c["normal"]) for c in s.get("contacts", [])]
+    contacts = grasp.get("contacts", [])
+    gripper_to_file = np.linalg.inv(transform)
+    mine = np.array([c["point"] for c in contacts], float).reshape(-1, 3)
+    theirs = trimesh.transform_points(
+        np.array([p for p, _n in stated], float).reshape(-1, 3), gripper_to_file
+    )
+    if len(mine) != len(theirs) or not _same_points(mine, theirs):
+        return problems + [f"{where}: its contacts are not the ones its inserts state"]
+    rest = np.asarray(part["pose"], float)
+    normals = np.array([c["normal"] for c in contacts], float) @ rest[:3, :3].T
+    mu = np.array([float(c.get("mu", 0.0)) for c in contacts])
+    torsion = np.array([float(c.get("torsional_mu", 0.0)) for c in contacts])
+    sides = _sides(mine, transform)
+    rated = Contacts(trimesh.transform_points(mine, rest), normals, mu, torsion, sides)
+    com = trimesh.transform_points(np.asarray(part["center_of_mass"], float)[None], rest)[0]
+    force = grasp.get("gripping_force")
+    if force is None:
+        return problems + [f"{where}: gripped by inserts without a gripping force"]
+    quality = insert_quality(
+        rated,
+        com,
+        float(grasp["torque_scale"]),
+        float(part["mass"]),
+        float(force) * (1 + 1e-6) + 1e-6,
+        settings,
+    )
+    if not quality.holds:
+        problems.append(
+            f"{where}: its insert contacts do not hold it at the stated {force} N: "
+            f"{quality.reason or 'no force closure'}"
+        )
+    lower, upper = grasp["epsilon"]["lower"], grasp["epsilon"]["upper"]
+    if quality.epsilon_upper < lower - 1e-6 or quality.epsilon_lower > upper + 1e-6:
+        problems.append(
+            f"{where}: its epsilon bracket [{lower}, {upper}] is not the contacts' "
+            f"[{quality.epsilon_lower:.6g}, {quality.epsilon_upper:.6g}]"
+        )
+    return problems
+
+
+def _same_points(a: np.ndarray, b: np.ndarray, tol: float = 1e-4) -> bool:
+    from scipy.spatial import cKDTree
+
+    distance, _index = cKDTree(b).query(a)
+    back, _index = cKDTree(a).query(b)
+    return bool(distance.max(initial=0.0) <= tol and back.max(initial=0.0) <= tol)
+
+
+def _sides(points_file: np.ndarray, part_to_gripper: np.ndarray) -> np.ndarray:
+    """Return the finger (0 right, 1 left) of each contact: the side of the jaw axis it lies on."""
+    x = trimesh.transform_points(points_file, part_to_gripper)[:, 0]
+    return (x < 0).astype(np.int64)
+
+
+def with_pair_quality(plan: Plan, design) -> Plan:
+    """Return the plan with each insert-only part's grasp rated on its final insert pair.
+
+    A part sharing a pair keeps part of its own contact (the shared surface is the lowest of
+    its parts'); its grasp in plan.json is the one measured on the pair it is served by.
+    """
+    served = {s.part: s.quality for insert in design.inserts for s in insert.served}
+    parts = []
+    for part in plan.parts:
+        grip = part.grip
+        if grip is None or grip.grasp.kind != "insert" or part.name not in served:
+            parts.append(part)
+            continue
+        quality = replace(served[part.name], force_floor=float(plan.gripper.force_min))
+        rest_to_file = np.linalg.inv(grip.pose)
+        c = quality.contacts
+        contacts = Contacts(
+            points=trimesh.transform_points(c.points, rest_to_file),
+            normals=np.asarray(c.normals) @ rest_to_file[:3, :3].T,
+            mu=c.mu,
+            torsional_mu=c.torsional_mu,
+            side=c.side,
+        )
+        grasp = replace(grip.grasp, contacts=contacts, quality=quality)
+        parts.append(replace(part, grip=replace(grip, grasp=grasp)))
+    return replace(plan, parts=tuple(parts))

@@ -718,7 +718,7 @@ def plan_inserts(plan: Plan, stages=None) -> Plan:
             "no insert: add a [tip.insert] table to the kit file",
             "--inserts",
         )
-    from fingerplan.insert_grasps import insert_grips, with_insert_grips
+    from fingerplan.insert_grasps import insert_grips, with_insert_grips, with_pair_quality
 
     start = time.perf_counter()
     chosen, tried, searched = insert_grips(plan, stages) if stages is not None else ({}, {}, {})
@@ -735,6 +735,8 @@ def plan_inserts(plan: Plan, stages=None) -> Plan:
             outcome = design.parts.get(name)
             tried[name] = outcome.reason if outcome is not None else "no insert pair serves it"
             del chosen[name]
+    if chosen:
+        plan = with_pair_quality(plan, design)
     named = tuple(_with_file(i, f"insert-{i.id}.stl") for i in design.inserts)
     design = InsertDesign(named, design.parts, design.groups, time.perf_counter() - start)
     timings = {**plan.timings, "inserts": design.seconds}
