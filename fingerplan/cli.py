@@ -441,8 +441,9 @@ def cmd_plan(args) -> int:
         _print_plan_summary([plan])
     if plan.interrupted and args.json != "-":
         sys.stderr.write(
-            "fingerplan: stopped early: the plan written is the best found so far "
-            f"(gap {plan.objective.gap:.4f})\n"
+            "fingerplan: stopped early: the plan written is the best found so far"
+            + ("" if plan.objective.gap is None else f" (gap {plan.objective.gap:.4f})")
+            + "\n"
         )
     missed = [p for p in plan.parts if p.status != "gripped"]
     unfinished = plan.interrupted or plan.status not in ("OPTIMAL", "EMPTY")

@@ -45,7 +45,7 @@ from fingerplan.geometry import inserts as ig
 from fingerplan.geometry.grasps import Contacts
 from fingerplan.geometry.kinematics import Chains, finger_boxes, mirror_x
 from fingerplan.geometry.placement import PLACEMENT_RULES, PLACEMENT_TEXT, GraspFrame, place_part
-from fingerplan.model import PartStatus, PlanStatus, Settings
+from fingerplan.model import PartStatus, Settings
 from fingerplan.model.utility import CRITERIA, ScoreRanges, flexibility_levels
 from fingerplan.results import (
     Grip,
@@ -506,8 +506,8 @@ def with_insert_grips(plan: Plan, stages, chosen: dict, tried: dict) -> Plan:
 
     The chosen parts are gripped (grasp kind ``"insert"``) and listed by their
     configuration; the flexibility of the configurations that gained parts, and so their
-    other parts' utility, and the objective follow. With parts added, the plan's status is
-    at most ``FEASIBLE`` (the insert assignment is greedy) and its utility bound is left out.
+    other parts' utility, and the objective follow. With parts added, the plan's status stays
+    the pad cover's and its utility bound is left out (the insert assignment is greedy).
     """
     if not chosen and not tried:
         return plan
@@ -564,14 +564,13 @@ def with_insert_grips(plan: Plan, stages, chosen: dict, tried: dict) -> Plan:
         bound=None,
         gap=None,
     )
-    # The pads' stages are proven; the greedy insert assignment is not.
-    status = PlanStatus.FEASIBLE if plan.status == PlanStatus.OPTIMAL else plan.status
+    # The status stays the pad cover's (its stages are what was proven); the insert
+    # grasps added after it are greedy, and the utility bound no longer applies.
     return replace(
         plan,
         parts=tuple(parts),
         configurations=configurations,
         objective=objective,
-        status=status,
         scenes=scenes,
     )
 
