@@ -329,6 +329,8 @@ def insert_grip(
                 one.module_count[0],
                 pre - jaw,
                 pad[1],
+                design.quality.epsilon_lower,
+                design.quality.required_force,
             ).reshape(-1)
             scores[_FLEX] = flex
             return InsertGrip(
@@ -721,7 +723,8 @@ def with_pair_quality(plan: Plan, design) -> Plan:
     its parts'); its grasp in plan.json is the one measured on the pair it is served by.
     """
     served = {s.part: s.quality for insert in design.inserts for s in insert.served}
-    parts = []
+    ranges = ScoreRanges.of(plan.gripper, plan.kit)
+    parts, delta = [], 0.0
     for part in plan.parts:
         grip = part.grip
         if grip is None or grip.grasp.kind != "insert" or part.name not in served:
@@ -738,5 +741,17 @@ def with_pair_quality(plan: Plan, design) -> Plan:
             side=c.side,
         )
         grasp = replace(grip.grasp, contacts=contacts, quality=quality)
-        parts.append(replace(part, grip=replace(grip, grasp=grasp)))
-    return replace(plan, parts=tuple(parts))
+        utility = grip.utility
+        if "grasp_quality" in CRITERIA:  # its level follows the grasp rated on the pair
+            scores = np.array(list(utility.scores.values()))
+            scores[CRITERIA.index("grasp_quality")] = int(
+                ranges.quality(quality.epsilon_lower, quality.required_force)
+            )
+            utility = UtilityScores.of(scores, plan.settings.weights)
+            delta += utility.total - grip.utility.total
+        parts.append(replace(part, grip=replace(grip, grasp=grasp, utility=utility)))
+    objective = plan.objective
+    if delta:
+        total = objective.utility + delta
+        objective = replace(objective, utility=total, mean_utility=total / objective.gripped)
+    return replace(plan, parts=tuple(parts), objective=objective)
