@@ -45,6 +45,7 @@ from fingerplan.geometry import inserts as ig
 from fingerplan.geometry.grasps import Contacts
 from fingerplan.geometry.kinematics import Chains, finger_boxes, mirror_x
 from fingerplan.geometry.placement import PLACEMENT_RULES, PLACEMENT_TEXT, GraspFrame, place_part
+from fingerplan.inserts import PartInsert
 from fingerplan.model import PartStatus, Settings
 from fingerplan.model.utility import CRITERIA, ScoreRanges, flexibility_levels
 from fingerplan.results import (
@@ -108,7 +109,7 @@ class InsertGrip:
 
     config: str
     chain: int
-    design: object
+    design: PartInsert
     rest_to_gripper: np.ndarray
     height: float
     angle: float
@@ -303,7 +304,7 @@ def insert_grip(
                 center_of_mass=com_rest,
                 torque_scale=stage.torque_scale,
             )
-            if not design.ok:
+            if not design.ok or design.grasp is None or design.quality is None:
                 why = design.reason
                 continue
             jaw, pre = design.grasp.jaw_x, design.grasp.pre_grasp_jaw_x
@@ -365,6 +366,7 @@ def _blank_clears_table(design, spec, table_z: float, settings: Settings) -> boo
 def _grip(stage, found: InsertGrip, chains: Chains, gripper, settings: Settings):
     """Return the record of how the inserts hold the part, and its scene."""
     design = found.design
+    assert design.grasp is not None and design.quality is not None, "a found insert grasp"
     one = chains.subset([found.chain])
     jaw = design.grasp.jaw_x
     right = finger_boxes(one, jaw)[0][: int(one.tip_slot[0]) + 1]
@@ -557,12 +559,12 @@ def with_insert_grips(plan: Plan, stages, chosen: dict, tried: dict) -> Plan:
         return replace(plan, parts=tuple(parts))
     configurations = tuple(replace(c, parts=tuple(served[c.id])) for c in plan.configurations)
     gripped = plan.objective.gripped + len(chosen)
-    utility = plan.objective.utility + delta
+    total = plan.objective.utility + delta
     objective = replace(
         plan.objective,
         gripped=gripped,
-        utility=utility,
-        mean_utility=utility / gripped,
+        utility=total,
+        mean_utility=total / gripped,
         bound=None,
         gap=None,
     )
