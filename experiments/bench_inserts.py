@@ -6,7 +6,9 @@ tests/data/real gripped across its teeth: the best wall time over repeats of
 ``design_part_insert`` (imprints of both fingers, the shaped surfaces, contact patches,
 epsilon bracket and holding check), of its imprints alone, and of building the two
 inserts' watertight solids for their STL files (done only for the inserts a plan keeps).
-Target on a 2-core machine: <= 2 s per part up to 20k faces. Prints JSON.
+Target on a 2-core machine: <= 2 s per part up to 20k faces. Then a family planned with
+``--inserts where-needed`` whose generated cones and bevel gears the pads cannot grip: how
+many get an insert grasp, and the search's seconds per part. Prints JSON.
 
     python experiments/bench_inserts.py [repeats]
 """
@@ -91,6 +93,54 @@ def _row(kind, mesh, height, density, repeats):
     }
 
 
+def planned_family(root: Path) -> dict:
+    """Plan a family whose pads leave parts ungripped, with ``--inserts where-needed``.
+
+    A block the pads hold, and generated parts they cannot: cones standing on their small
+    end (file pose) and bevel gears standing on their teeth's wide end. Returns how many of
+    the pad-ungrippable parts got an insert grasp and the seconds the search took per part.
+    """
+    from fingerplan.check import check_plan
+    from fingerplan.family import plan_family
+    from fingerplan.geometry import shapes
+    from fingerplan.model import DEFAULT_GRIPPER, DEFAULT_KIT, Settings
+    from fingerplan.outputs import write_insert_stls
+
+    meshes = {"block": (trimesh.creation.box([40.0, 34.0, 28.0]), None)}
+    for k, (bottom, top, height) in enumerate([(11.0, 15.0, 30.0), (9.0, 14.0, 26.0)]):
+        meshes[f"cone-{k}"] = (shapes.cone(radius=bottom, top_radius=top, height=height), np.eye(4))
+    for k, (teeth, width) in enumerate([(18, 16.0), (16, 18.0)]):
+        gear = shapes.bevel_gear(teeth=teeth, module=2.5, width=width, taper=0.6, hub=0.0)
+        meshes[f"bevel-gear-{k}"] = (gear, None)
+    root.mkdir(parents=True, exist_ok=True)
+    files, poses = [], []
+    for name, (mesh, pose) in meshes.items():
+        mesh.export(root / f"{name}.stl")
+        files.append(str(root / f"{name}.stl"))
+        poses.append(pose)
+    kw = dict(gripper=DEFAULT_GRIPPER, kit=DEFAULT_KIT, poses=poses)
+    never = plan_family(files, **kw)
+    ungripped = [p.name for p in never.parts if p.status != "gripped"]
+    start = time.perf_counter()
+    plan = plan_family(files, settings=Settings(inserts="where-needed"), **kw)
+    wall = time.perf_counter() - start
+    by_insert = [p.name for p in plan.parts if p.grip is not None and p.grip.grasp.kind == "insert"]
+    (root / "plan.json").write_text(plan.to_json())
+    write_insert_stls(plan, root)
+    return {
+        "parts": len(files),
+        "pad_ungrippable": len(ungripped),
+        "gripped_by_inserts": len(set(by_insert) & set(ungripped)),
+        "insert_pairs": plan.inserts.pairs if plan.inserts else 0,
+        "configurations": len(plan.configurations),
+        "insert_grasp_seconds_per_part": round(
+            plan.timings.get("insert_grasps", 0.0) / max(1, len(ungripped)), 3
+        ),
+        "plan_seconds": round(wall, 3),
+        "check_problems": len(check_plan(root / "plan.json")),
+    }
+
+
 def main(repeats: int = 3) -> None:
     rows = []
     cases = [
@@ -103,6 +153,10 @@ def main(repeats: int = 3) -> None:
         rows.append(_row(kind, mesh, height, density, repeats))
         print(json.dumps(rows[-1]), file=sys.stderr)
     worst = max(r["seconds_best"] for r in rows if r["faces"] <= 21_000)
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        family = planned_family(Path(tmp) / "family")
     print(
         json.dumps(
             {
@@ -111,6 +165,7 @@ def main(repeats: int = 3) -> None:
                 "target_seconds_per_part": 2.0,
                 "worst_seconds_up_to_20k_faces": worst,
                 "parts": rows,
+                "pad_ungrippable_family": family,
             },
             indent=2,
         )
