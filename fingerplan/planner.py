@@ -489,7 +489,7 @@ def plan(
         if problem.settings.inserts != "never":
             from fingerplan.inserts import plan_inserts
 
-            planned = plan_inserts(planned)
+            planned = plan_inserts(planned, prepared.stages)
         timings = {**prepared.timings, **planned.timings}
         if problem.settings.simulate != "off" and not (stop is not None and stop.requested):
             from fingerplan.simulate import simulate_planned
