@@ -46,7 +46,7 @@ class CellError(InputError):
     Attributes
     ----------
     reason : str
-        Short code: ``"not_gripped"``, ``"bad_entry"``, ``"inside_grip"``,
+        Short code: ``"not_gripped"``, ``"bad_entry"``, ``"inside_grip"``, ``"insert_grasp"``,
         ``"file_missing"``, ``"file_changed"``, ``"unreadable"``, ``"kit"``.
     """
 
@@ -342,6 +342,13 @@ def read_cell(plan: dict, part, *, kit=None, meshes=None) -> Cell:
         raise CellError("bad_entry", f"plan.json lacks or garbles {error}", where) from None
     if not np.all(np.isfinite(part_to_gripper)) or mass <= 0 or not np.isfinite(required):
         raise CellError("bad_entry", "non-finite transform, mass or required force", where)
+    if grasp.get("kind") == "insert":
+        raise CellError(
+            "insert_grasp",
+            "a grasp in fingertip inserts is not simulated: the model's fingertips are the "
+            "kit's flat pads",
+            where,
+        )
     if _inside_grip(grasp, part_to_gripper):
         raise CellError(
             "inside_grip",

@@ -55,3 +55,10 @@ def test_only_gripped_parts_are_cells(cube_plan):
     assert error.value.reason == "not_gripped"
     with pytest.raises(CellError, match="no part"):
         read_cell(cube_plan, "sphere")
+
+
+def test_a_grasp_in_fingertip_inserts_is_not_simulated(cube_plan):
+    cube_plan["parts"][0]["grasp"]["kind"] = "insert"
+    with pytest.raises(CellError, match="fingertip inserts is not simulated") as error:
+        read_cell(cube_plan, "cube30")
+    assert error.value.reason == "insert_grasp"
