@@ -243,6 +243,7 @@ def build_spec(
     opt.noslip_iterations = settings.noslip_iterations
     opt.iterations = settings.iterations
     opt.tolerance = settings.tolerance
+    opt.ccd_tolerance = settings.ccd_tolerance
     opt.integrator = _INTEGRATORS[settings.integrator]
     opt.solver = mujoco.mjtSolver.mjSOL_NEWTON
     # A NaN must reach us (and be reported), not be reset silently.

@@ -92,7 +92,9 @@ class CaseResult:
         Both pads touch the part at the end.
     other_contacts : tuple of dict
         Contacts of the part with anything but the pads' faces (the table only after the
-        lift): ``{"with": geom name, "phases": [...], "max_force": N}``.
+        lift; a pad's edge or end face named ``"<pad> (edge)"``, a pad contact pulling the
+        part into the pad ``"<pad> (reversed)"``): ``{"with": geom name, "phases": [...],
+        "max_force": N}``.
     finger_contacts : tuple of dict
         Contacts of the fingers with the table, in the same form.
     rest : dict

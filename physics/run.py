@@ -20,11 +20,12 @@ Phases (all times from :class:`~.settings.PhysicsSettings`):
 
 Measured every 4 ms: the part's translation (centre of mass, mm) and rotation (degrees)
 relative to the fingertips since closing, per phase; every contact of the part with
-anything but the pads' faces (a pad's edge or end face counts as another contact, the table
-only from the end of the lift on), and every contact of the fingers with the table, each
-with its phases and largest normal force; whether both pads still touch the part at the
-end. A NaN state, a MuJoCo warning
-or a part faster than ``max_part_speed`` ends the case as ``unstable``.
+anything but the pads' faces (a pad's edge or end face counts as another contact, labelled
+``(edge)``, and so does a pad contact whose normal pulls the part into the pad, labelled
+``(reversed)``; the table only from the end of the lift on), and every contact of the
+fingers with the table, each with its phases and largest normal force; whether both pads
+still touch the part at the end. A NaN state, a MuJoCo warning or a part faster than
+``max_part_speed`` ends the case as ``unstable``.
 """
 
 from __future__ import annotations
@@ -253,10 +254,15 @@ class _Run:
             involved = part.any(axis=1)
             other = np.where(part[:, 0], geoms[:, 1], geoms[:, 0])
             other_role = self.cm.roles[other]
-            # Only a contact across a pad's face is the pad gripping; one on its edge or end
-            # face is the fingertip running into the part.
-            normal = np.asarray(contacts.frame)[:, :3]
-            across = np.abs(normal @ self.grip_rot[:, 0]) >= _FACE_COS
+            # Only a contact across a pad's face, pushing the part away from the pad, is the
+            # pad gripping; one on its edge or end face is the fingertip running into the
+            # part, and one pulling the part into the pad is no contact a real pad has.
+            # MuJoCo's normal points from geom1 to geom2: turned to point into the part, it
+            # is along -x at the right pad, +x at the left.
+            normal = np.asarray(contacts.frame)[:, :3] * np.where(part[:, 1], 1.0, -1.0)[:, None]
+            inward = np.where(np.isin(other, cm.pad_geoms[0]), -1.0, 1.0)
+            facing = inward * (normal @ self.grip_rot[:, 0])
+            across = facing >= _FACE_COS
             on_pad = involved & (other_role == ROLE_PAD) & across
             for side in (0, 1):
                 touching[side] = bool(np.any(on_pad & np.isin(other, cm.pad_geoms[side])))
@@ -268,7 +274,7 @@ class _Run:
                 if involved[i]:
                     label = cm.geom_label(int(other[i]))
                     if other_role[i] == ROLE_PAD:
-                        label += " (edge)"
+                        label += " (reversed)" if facing[i] <= -_FACE_COS else " (edge)"
                     self.note(self.others, label, int(i))
                 else:
                     g1, g2 = (int(g) for g in geoms[i])

@@ -20,6 +20,16 @@ parameters, ``solref`` and ``solimp``, keep MuJoCo's units: s and m). Why each v
   sinks the pads into it: with MuJoCo's default impedance (0.9 .. 0.95) a 6 mm sphere sank
   3 mm; with these settings the spectrum's lightest parts sink at most 0.05 mm at 600 N and
   the others less than 0.01 mm.
+* **ccd_tolerance** 1e-10 m: MuJoCo's convex collider (GJK/EPA, for every pair but the
+  analytic ones: meshes, cylinders and the beds' ellipsoids) resolves a penetration only to
+  this tolerance, by default 1e-6 m. The tiles of a pad's bed are 0.04 mm thick and press
+  0.1 to 5 um into the part; at 1 um the collider gave some of their contacts the normal of
+  the tile's far side, pulling the part into the pad. Where two of the part's geoms
+  overlap at a tile (a fitted cylinder and a convex piece reaching past it, as a keyed
+  shaft's), a reversed contact on one and a true one on the other pinch the tile between
+  them with forces many times the gripping force, whose friction held the keyed shafts at
+  1.5 to 8 % of their required force. At 1e-10 m no contact of the beds is reversed there
+  and the keyed shafts' thresholds are within 1.5 % of it.
 * **Time step** 0.5 ms, implicit-in-velocity integration (``implicitfast``), Newton solver.
 * **Validation** (``tests/physics/test_validation.py``), a 30 mm aluminium cube gripped at
   its faces: it holds at 100 N and drops at 0.1 N (mu 0.3), and the threshold gripping
@@ -50,8 +60,8 @@ __all__ = ["PAD_BEDS", "PhysicsSettings", "Thresholds"]
 PAD_BEDS = ("winkler", "rigid")
 """How a pad presses on the part (see :class:`PhysicsSettings`)."""
 
-LEGACY = {"pad_bed": "rigid"}
-"""Settings a record written before they existed was simulated with."""
+LEGACY = {"pad_bed": "rigid", "ccd_tolerance": 1e-6}
+"""Settings a record written before they existed was simulated with (each on its own)."""
 
 G_MM = 9810.0
 """Standard gravity, mm/s^2."""
@@ -200,6 +210,9 @@ class PhysicsSettings:
     bed_crown : float
         Each tile is a flat ellipsoid this thick, its pole on the pad's face, so that it
         touches the line at one point, its piece's midpoint, mm.
+    ccd_tolerance : float
+        Tolerance of MuJoCo's convex collision detection, m (MuJoCo's own parameter and
+        unit; its default, 1e-6, is the model of records written before this setting).
     """
 
     timestep: float = 0.0005
@@ -230,13 +243,14 @@ class PhysicsSettings:
     bed_deflection: float = 0.01
     bed_gap: float = 0.05
     bed_crown: float = 0.02
+    ccd_tolerance: float = 1e-10
 
     def __post_init__(self):
         positive = (
             "timestep", "impratio", "tolerance", "closing_speed", "jaw_acceleration",
             "descent_acceleration", "lift", "ramp", "dwell", "settle", "hold",
             "max_close_time", "max_part_speed", "torsion_floor", "bed_deflection", "bed_gap",
-            "bed_crown",
+            "bed_crown", "ccd_tolerance",
         )  # fmt: skip
         for name in positive:
             value = getattr(self, name)
@@ -274,8 +288,9 @@ class PhysicsSettings:
         unknown = set(data) - known
         if unknown:
             raise ValueError(f"unknown physics settings {sorted(unknown)}")
-        # A record from before the pads' elastic bed simulated rigid pads.
-        values = {**LEGACY, **data} if "pad_bed" not in data else dict(data)
+        # A record from before a setting existed was simulated with its LEGACY value (before
+        # the pads' elastic bed, rigid pads; before ccd_tolerance, MuJoCo's default).
+        values = {**LEGACY, **data}
         for key in ("solref", "solimp"):
             if key in values:
                 values[key] = tuple(values[key])
