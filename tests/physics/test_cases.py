@@ -105,3 +105,12 @@ def test_simulation_record_for_plan_json(cube_plan):
     import json
 
     json.dumps(data)  # plain JSON
+
+
+def test_settings_of_a_record_from_before_the_collider_tolerance():
+    # Such a record was simulated at MuJoCo's default tolerance; one with the bed keeps it.
+    old = PhysicsSettings.from_dict({"pad_bed": "winkler"})
+    assert old.ccd_tolerance == 1e-6 and old.pad_bed == "winkler"
+    assert PhysicsSettings.from_dict({}).pad_bed == "rigid"
+    new = PhysicsSettings()
+    assert PhysicsSettings.from_dict(new.to_dict()).ccd_tolerance == new.ccd_tolerance == 1e-10
