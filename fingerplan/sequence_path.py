@@ -224,8 +224,8 @@ def solve(
         verifiers=verifiers,
         executor=executor,
     )
-    # The plan's settings are those of the final selection (its time limit), as plan.json
-    # has always reported them on this path.
+    # The final selection ran with a share of the time limit; the plan reports the settings
+    # it was asked to plan with.
     status = plan.status
     if main is not None and main.status != "OPTIMAL" and status == "OPTIMAL":
         status = PlanStatus.FEASIBLE  # optimal over the pool, not proven over every sequence
@@ -253,6 +253,7 @@ def solve(
         objective = replace(objective, bound=bound, gap=gap)
     return replace(
         plan,
+        settings=settings,
         status=status,
         objective=objective,
         solver=replace(plan.solver, sequence_model=report),

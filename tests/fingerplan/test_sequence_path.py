@@ -72,3 +72,12 @@ def test_score_thresholds_match_the_float_levels(criterion):
     values = np.arange(0, top + 1)
     drops = np.array([sum(v >= t for t in steps) for v in values])
     assert np.array_equal(5 - drops, level(values / 100, low, high))
+
+
+def test_a_sequence_model_plan_reports_the_given_settings(parts):
+    settings = Settings(time_limit=7.5)
+    plan = plan_family(parts[:1], "schunk-egl-90", "wbk-paper", settings, model="sequence")
+    assert plan.solver.model == "sequence"
+    assert plan.settings == settings
+    assert plan.to_dict()["settings"]["time_limit"] == 7.5
+    assert check_plan(plan) == []
