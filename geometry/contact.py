@@ -37,6 +37,8 @@ import numpy as np
 from scipy.ndimage import maximum_filter1d, minimum_filter1d
 from scipy.spatial import ConvexHull, QhullError
 
+from fingerplan.model.constants import TOLERANCES
+
 __all__ = [
     "EDGE_STEPS_PER_CELL",
     "PAD_EDGE_MARGIN",
@@ -203,7 +205,7 @@ def _raster_samples(uzt: np.ndarray, faces: np.ndarray, lo, cell, shape):
     p0, p1, p2 = tri[:, 0, :2], tri[:, 1, :2], tri[:, 2, :2]
     e1, e2 = p1 - p0, p2 - p0
     det = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
-    live = np.abs(det) > 1e-12 * cell * cell
+    live = np.abs(det) > TOLERANCES.edge_on * cell * cell
     tri, p0, e1, e2, det = tri[live], p0[live], e1[live], e2[live], det[live]
     if len(tri) == 0:
         return np.zeros(0, np.int64), np.zeros(0), np.zeros((0, 2))
@@ -230,7 +232,8 @@ def _raster_samples(uzt: np.ndarray, faces: np.ndarray, lo, cell, shape):
         du, dz = pu - p0[which, 0], pz - p0[which, 1]
         s = (du * e2[which, 1] - dz * e2[which, 0]) / det[which]
         r = (e1[which, 0] * dz - e1[which, 1] * du) / det[which]
-        inside = (s >= -1e-9) & (r >= -1e-9) & (s + r <= 1 + 1e-9)
+        slack = TOLERANCES.barycentric
+        inside = (s >= -slack) & (r >= -slack) & (s + r <= 1 + slack)
         t = tri[which, 0, 2] * (1 - s - r) + tri[which, 1, 2] * s + tri[which, 2, 2] * r
         out_index.append((i * shape[1] + j)[inside])
         out_t.append(t[inside])
@@ -342,14 +345,14 @@ def pad_contacts(
     if lie_against:
         ok &= tangent
     if min_center_z is not None:
-        ok &= (center_z >= min_center_z - 1e-9)[None, :]
+        ok &= (center_z >= min_center_z - TOLERANCES.length)[None, :]
     stride = max(1, int(window.min()) // 8)
     mask = np.zeros_like(ok)
     mask[::stride, ::stride] = True
     candidates = np.argwhere(ok & mask)
     if len(candidates) == 0:
         return []
-    ring = int(np.ceil(edge_margin / cell - 1e-9)) if edge_margin > 0 else 0
+    ring = int(np.ceil(edge_margin / cell - TOLERANCES.grid)) if edge_margin > 0 else 0
     spread = np.full(len(candidates), np.inf)
     for side, depth, plane in ((0, far, top), (1, near, bottom)):
         spread = np.minimum(

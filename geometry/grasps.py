@@ -52,6 +52,7 @@ from scipy.spatial import cKDTree
 from shapely.geometry import LineString, Point, box
 from shapely.ops import nearest_points
 
+from fingerplan.model.constants import TOLERANCES
 from fingerplan.model.settings import GRIPS
 
 from .mesh import Part
@@ -65,6 +66,7 @@ __all__ = [
     "PARALLEL_TOL_DEG",
     "PAD_DEPTH",
     "HORIZONTAL_TOL_DEG",
+    "CORNER_TOLERANCE",
     "CONTACT_MODES",
     "GRIPS",
     "DEPTH_GRASPS_PER_AXIS",
@@ -94,10 +96,14 @@ MIN_CONTACT_LENGTH = 1.0
 """Shortest line contact accepted, mm."""
 
 PARALLEL_TOL_DEG = 2.0
-"""Largest angle between one normal and the reverse of the other."""
+"""Largest angle between one normal and the reverse of the other, degrees: a model parameter
+of the grasp search (how far from antiparallel a pair of faces may be and still be gripped),
+not a float slack; ``fingerplan check`` allows a little more
+(:attr:`~fingerplan.model.constants.Tolerances.check_angle_deg`)."""
 
 HORIZONTAL_TOL_DEG = 2.0
-"""Largest angle between a contact normal and the horizontal plane."""
+"""Largest angle between a contact normal and the horizontal plane, degrees: a model
+parameter of the grasp search, like :data:`PARALLEL_TOL_DEG`."""
 
 PAD_DEPTH = 25.0
 """Depth of the fingertip behind its pad, mm (wbk tip: 25 mm): part material closer than
@@ -110,7 +116,9 @@ MAX_RASTER_CELLS = 250_000
 """Cap on raster size; the cells grow beyond it."""
 
 CORNER_TOLERANCE = 0.01
-"""Contact-hull corners closer than this fraction of the pad to the hull without them go."""
+"""Contact-hull corners closer than this fraction of the pad's shorter side to the hull
+without them go (0.24 mm for a 24 mm pad): a model parameter that simplifies a tessellated
+contact outline, not a float slack."""
 
 LINE_STEPS_PER_PAD = 48
 """Pad positions tried along a line contact, per pad length (0.5 mm for a 24 mm pad)."""
@@ -761,7 +769,7 @@ class _Obstacle:
         self.lo, self.hi = uz.min(axis=1), uz.max(axis=1)
         edges = uz[:, [1, 2, 0]] - uz
         inward = np.stack([-edges[..., 1], edges[..., 0]], axis=-1)
-        inward /= np.maximum(np.linalg.norm(inward, axis=-1, keepdims=True), 1e-300)
+        inward /= np.maximum(np.linalg.norm(inward, axis=-1, keepdims=True), TOLERANCES.tiny)
         self.inward = inward  # (k, 3, 2) unit edge normals pointing into the triangle
         self.offset = np.einsum("kjd,kjd->kj", inward, uz)  # inside: inward . p >= offset
 
@@ -866,7 +874,7 @@ def _union_triangles(uz: np.ndarray, tol: float):
 
 def _canonical(axis: np.ndarray) -> bool:
     """Whether ``axis`` points to +x (or +y when along y): the sign grasp axes are given."""
-    if abs(axis[0]) > 1e-9:
+    if abs(axis[0]) > TOLERANCES.direction:
         return axis[0] > 0
     return axis[1] > 0
 
@@ -893,7 +901,8 @@ def _flat_grasps(
     axes = normals[first] - normals[second]
     axes[:, 2] = 0.0
     axes /= np.linalg.norm(axes, axis=1)[:, None]
-    flip = (axes[:, 0] < -1e-9) | ((np.abs(axes[:, 0]) <= 1e-9) & (axes[:, 1] < 0))
+    zero = TOLERANCES.direction
+    flip = (axes[:, 0] < -zero) | ((np.abs(axes[:, 0]) <= zero) & (axes[:, 1] < 0))
     axes[flip] *= -1.0
     first, second = np.where(flip, second, first), np.where(flip, first, second)
     centroids = surfaces.centroids @ ctx.rotation.T + ctx.translation
@@ -953,7 +962,7 @@ def _bounds_apart(ctx, surfaces, first, second, axes) -> np.ndarray:
     normals = surfaces.normals @ ctx.rotation.T
     across = normals.copy()
     across[:, 2] = 0.0
-    across /= np.maximum(np.linalg.norm(across, axis=1), 1e-300)[:, None]
+    across /= np.maximum(np.linalg.norm(across, axis=1), TOLERANCES.tiny)[:, None]
     along = np.stack([-across[:, 1], across[:, 0], np.zeros(len(across))], axis=1)
     offset = corners - centroids[face_region][:, None, :]
     bounds = {}
@@ -1147,7 +1156,7 @@ def _best_center(overlap, blocked, pad, target, min_center_z, tol, clearance=0.0
     # the raster is coarse: take the exact target itself when it is as good
     if target_ok and target_area >= min(best, overlap.area) - slack:
         return np.asarray(target, float)
-    tied = ok & (covered >= best - slack - 1e-9)
+    tied = ok & (covered >= best - slack - TOLERANCES.area)
     distance = (cu_grid - target[0]) ** 2 + (cz_grid - target[1]) ** 2
     distance = np.where(tied, distance, np.inf)
     i, j = np.unravel_index(np.argmin(distance), distance.shape)
@@ -1225,7 +1234,7 @@ def _line_grasp(ctx, surface, center, d, a, side0, side1, min_length):
         return "no_overlap" if s_hi <= s_lo else "too_small_contact"
     e = ctx.uz(d, a)
     with np.errstate(divide="ignore"):
-        reach = float(np.min(np.where(np.abs(e) > 1e-12, ctx.pad / np.abs(e), np.inf)))
+        reach = float(np.min(np.where(np.abs(e) > TOLERANCES.divisor, ctx.pad / np.abs(e), np.inf)))
     planes = _tangent_planes(center, a, r)
     blocked = ctx.obstruction(a, planes[0, 3], -planes[1, 3], _line_window(ctx, center, d, a))
     # candidate pad centres along the line, 1/8 pad apart, ordered by distance to the CoM
@@ -1247,7 +1256,7 @@ def _line_grasp(ctx, surface, center, d, a, side0, side1, min_length):
     if not good.any():
         return "pad_obstructed" if (length >= min_length).any() else "too_small_contact"
     best = length[good].max()
-    pick = np.flatnonzero(good & (length >= best - 1e-9))
+    pick = np.flatnonzero(good & (length >= best - TOLERANCES.length))
     k = pick[np.argmin(np.abs(samples[pick] - s_com))]
     axis_point = center + samples[k] * d
     ends = center + np.outer([lo[k], hi[k]], d)
@@ -1589,7 +1598,8 @@ def _clip_depth(grasp, center, points, min_area, min_length):
     kept = []
     for side in range(2):
         touched = shapely.get_coordinates(grasp.regions[side])
-        inside = np.all((touched >= lo - 1e-9) & (touched <= hi + 1e-9), axis=1)
+        slack = TOLERANCES.length
+        inside = np.all((touched >= lo - slack) & (touched <= hi + slack), axis=1)
         kept.append(touched[inside])
     cell = float(grasp.pad_size.min()) / RASTER_CELLS_PER_PAD
     made = _depth_patches(min_area, kept, grasp.planes, grasp.axis, min_length, cell)

@@ -40,6 +40,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fingerplan.model.constants import TOLERANCES
+
 __all__ = [
     "Raster",
     "raster",
@@ -52,7 +54,7 @@ __all__ = [
     "heightfield_mesh",
 ]
 
-_EPS = 1e-9
+_EPS = TOLERANCES.grid
 
 
 @dataclass(frozen=True, eq=False, slots=True)
@@ -150,7 +152,7 @@ def depth_map(vertices, faces, grid: Raster) -> tuple[np.ndarray, np.ndarray]:
     z = tri[..., 2]
     det = (u[:, 1] - u[:, 0]) * (v[:, 2] - v[:, 0]) - (u[:, 2] - u[:, 0]) * (v[:, 1] - v[:, 0])
     keep = (
-        (det < -1e-12)  # clockwise seen from above: the face looks down
+        (det < -TOLERANCES.edge_on)  # clockwise seen from above: the face looks down
         & (u.max(1) >= -_EPS)
         & (u.min(1) <= nx - 1 + _EPS)
         & (v.max(1) >= -_EPS)
@@ -179,7 +181,8 @@ def depth_map(vertices, faces, grid: Raster) -> tuple[np.ndarray, np.ndarray]:
 
     def slope(a, b):
         dv = v[:, b] - v[:, a]
-        return np.divide(u[:, b] - u[:, a], dv, out=np.zeros_like(dv), where=dv > 1e-12)
+        step = u[:, b] - u[:, a]
+        return np.divide(step, dv, out=np.zeros_like(dv), where=dv > TOLERANCES.divisor)
 
     s02, s01, s12 = slope(0, 2), slope(0, 1), slope(1, 2)
     r = row.astype(float)
@@ -253,7 +256,7 @@ def _line_crossings(pa, pb, ua, ub, va, vb, grid: Raster, diagonals: bool) -> li
         lo = np.maximum(np.ceil(np.minimum(s_a, s_b) - _EPS), lo_k)
         hi = np.minimum(np.floor(np.maximum(s_a, s_b) + _EPS), hi_k)
         ds = s_b - s_a
-        ok = (hi >= lo) & (np.abs(ds) > 1e-12)
+        ok = (hi >= lo) & (np.abs(ds) > TOLERANCES.divisor)
         lo = np.where(ok, lo, 0).astype(np.int64)
         count = np.where(ok, hi - lo + 1, 0).astype(np.int64)
         edge, k = _expand(lo, count)
@@ -359,7 +362,7 @@ def lower_to(height: np.ndarray, grid: Raster, points, margin: float = 0.0) -> n
     for _ in range(3):  # the second pass only meets round-off
         nodes, weights, _u, _v = _triangle(grid, points)
         level = points[:, 2] - margin
-        above = np.sum(flat[nodes] * weights, axis=1) > level + 1e-12
+        above = np.sum(flat[nodes] * weights, axis=1) > level + TOLERANCES.lowering
         if not above.any():
             break
         np.minimum.at(flat, nodes[above].ravel(), np.repeat(level[above], 3))
@@ -379,8 +382,9 @@ def cell_minimum(height_at_nodes: np.ndarray, grid: Raster, points) -> np.ndarra
     if len(points):
         u, v = grid.local(points)
         flat = out.ravel()
-        for du in (-1e-7, 1e-7):
-            for dv in (-1e-7, 1e-7):
+        side = (-TOLERANCES.border, TOLERANCES.border)
+        for du in side:
+            for dv in side:
                 i = np.floor(u + du).astype(np.int64)
                 j = np.floor(v + dv).astype(np.int64)
                 ok = (i >= 0) & (i < nx - 1) & (j >= 0) & (j < ny - 1)
@@ -435,7 +439,7 @@ def _planar_blocks(height: np.ndarray, size: int, covered: np.ndarray) -> np.nda
         + along_i[..., None, None] * steps[None, None, None, :]
         + along_j[..., None, None] * steps[None, None, :, None]
     )
-    flat = np.all(np.abs(blocks - plane) <= 1e-9, axis=(-2, -1))
+    flat = np.all(np.abs(blocks - plane) <= TOLERANCES.length, axis=(-2, -1))
     bj, bi = flat.shape
     taken = covered[: bj * size, : bi * size].reshape(bj, size, bi, size).any(axis=(1, 3))
     return np.argwhere(flat & ~taken) * size

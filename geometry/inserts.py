@@ -59,6 +59,7 @@ import trimesh
 
 from fingerplan.geometry import heightfield as hf
 from fingerplan.model import Fingertip, InsertSpec
+from fingerplan.model.constants import TOLERANCES
 from fingerplan.model.rotations import ROTATIONS
 
 __all__ = [
@@ -310,7 +311,7 @@ def insert_grasp(
     if depth < 0:
         return "the part cannot sit in the inserts: no depth is left for it"
     jaw = jaw_x + spec.thickness - depth
-    if jaw > jaw_open_x + 1e-9:
+    if jaw > jaw_open_x + TOLERANCES.length:
         return f"the inserts need the jaws at {jaw:.2f} mm, past the stroke's {jaw_open_x:.2f} mm"
     pre = min(pre_grasp_jaw_x + spec.thickness, jaw_open_x)
     pre = max(pre, jaw)
@@ -655,7 +656,7 @@ def design_imprints(
                 mesh, maps = _shifted(*first[k], deepest - depth)
             imprints.append(imprint(mesh, spec, grasp.travel, grasp.descent[k], grid, maps))
         over = max(float(np.max(levels - i.surface)) for i in imprints)
-        if over <= 1e-6:
+        if over <= TOLERANCES.imprint:
             return DesignedImprints(
                 grasp, tuple(imprints), deepest - depth, time.perf_counter() - start
             )
@@ -764,7 +765,7 @@ def shape_insert(
     surface = np.full(grid.shape, float(spec.thickness))
     for s in surfaces:
         surface = np.minimum(surface, getattr(s, "surface", s))
-    if not np.all(surface >= MIN_FLOOR - 1e-9):
+    if not np.all(surface >= MIN_FLOOR - TOLERANCES.length):
         return "nothing of the blank is left under the imprints"
     hx, hy = grid.step
     # Each cell's two triangles: the mean of their nodes times half the cell.

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fingerplan.model import Kit, SequenceSet
+from fingerplan.model.constants import TOLERANCES
 from fingerplan.model.rotations import COMPOSE, ROTATIONS, rotation_index
 
 __all__ = [
@@ -290,7 +291,7 @@ def finger_boxes(chains: Chains, jaw_x, side: str = "right") -> np.ndarray:
     raise ValueError(f"side must be 'right' or 'left', got {side!r}")
 
 
-def boxes_overlap(a: np.ndarray, b: np.ndarray, tol: float = 1e-9) -> np.ndarray:
+def boxes_overlap(a: np.ndarray, b: np.ndarray, tol: float = TOLERANCES.length) -> np.ndarray:
     """Test open-interior overlap of boxes (eq. 9): touching faces do not overlap.
 
     Parameters

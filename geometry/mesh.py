@@ -44,6 +44,7 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from fingerplan.model import InputError
+from fingerplan.model.constants import TOLERANCES
 from fingerplan.model.settings import UNITS_TO_MM
 
 from .simplify import BYTES_PER_FACE, MAX_FACES, MAX_LOAD_FACES, merge_exact, simplify
@@ -80,7 +81,10 @@ KG_PER_G = 1e-3
 
 GAP_TOLERANCE = 0.05
 """Shells closer than this (mm) touch, and seam corners closer than this are one corner: a
-pressed fit is drawn with no gap, and a seam's two sides of one curve differ by far less."""
+pressed fit is drawn with no gap, and a seam's two sides of one curve differ by far less.
+It is a model parameter of reading a mesh (the ``gap_tolerance`` keyword of the loaders), not
+a float slack; it is not a planning setting because ``fingerplan check`` re-reads a plan's
+parts with the settings plan.json records, and a part must be read the same way every time."""
 
 MAX_SHELLS = 1000
 """A mesh with more closed shells than this is refused (a point cloud of tiny shells, a
@@ -91,6 +95,10 @@ MAX_REPAIR_VOLUME_FRACTION = 0.01
 
 PROBES_PER_SHELL = 16
 """Vertices of a shell whose winding numbers decide whether it lies inside another shell."""
+
+PROBE_STEP_REL = 1e-3
+"""A probe lies this fraction of its shell's bounding-box diagonal inside the shell, off
+the face it starts from."""
 
 REASONS = (
     "empty",
@@ -707,7 +715,7 @@ def _repair(
         change += _fill_volume(mesh, filled)
         volume = abs(float(mesh.volume))
         if change > MAX_REPAIR_VOLUME_FRACTION * volume:
-            percent = 100 * change / max(volume, 1e-300)
+            percent = 100 * change / max(volume, TOLERANCES.tiny)
             raise PartError(
                 "unsafe_repair",
                 f"closing the open edges would change the volume by {percent:.2g} % (more "
@@ -728,7 +736,7 @@ def _drop_degenerate(mesh: trimesh.Trimesh, repairs: list) -> trimesh.Trimesh:
         mesh.update_faces(~collapsed)
         repairs.append(f"removed {int(collapsed.sum())} faces with a repeated vertex")
     mesh = _drop_duplicates(mesh, repairs)
-    zero_area = mesh.area_faces <= 1e-12 * max(float(mesh.scale), 1.0) ** 2
+    zero_area = mesh.area_faces <= TOLERANCES.zero_area * max(float(mesh.scale), 1.0) ** 2
     if zero_area.any() and len(mesh.faces) > zero_area.sum():
         trial = mesh.copy()
         trial.update_faces(~zero_area)
@@ -900,10 +908,10 @@ def _split_t_junctions(vertices: np.ndarray, faces: np.ndarray, tol: float):
     edge_of, point = edge_of[ok], point[ok]
     d = end[edge_of] - start[edge_of]
     t = np.einsum("ij,ij->i", vertices[point] - start[edge_of], d) / np.maximum(
-        length[edge_of] ** 2, 1e-300
+        length[edge_of] ** 2, TOLERANCES.tiny
     )
     off = np.linalg.norm(vertices[point] - start[edge_of] - t[:, None] * d, axis=1)
-    margin = tol / np.maximum(length[edge_of], 1e-300)
+    margin = tol / np.maximum(length[edge_of], TOLERANCES.tiny)
     ok = (off <= tol) & (t > margin) & (t < 1 - margin)
     edge_of, point, t = edge_of[ok], point[ok], t[ok]
     if len(edge_of) == 0:
@@ -1114,7 +1122,7 @@ def _solids(
     signed = np.einsum("ij,ij->i", triangles[:, 0], np.cross(triangles[:, 1], triangles[:, 2]))
     shell_volume = np.bincount(labels, weights=signed / 6.0, minlength=n_shells)
     size = float(np.linalg.norm(mesh.extents))
-    flat = np.abs(shell_volume) <= 1e-9 * max(size, 1e-3) ** 3
+    flat = np.abs(shell_volume) <= TOLERANCES.zero_volume * max(size, 1e-3) ** 3
     if flat.any():
         raise PartError(
             "no_volume",
@@ -1144,7 +1152,7 @@ def _solids(
         body[i] = parents[0] if parents else i
     bodies = np.flatnonzero(solid)
     volume = float(np.abs(shell_volume[solid]).sum() - np.abs(shell_volume[~solid]).sum())
-    if not volume > 1e-9 * max(size, 1e-3) ** 3:
+    if not volume > TOLERANCES.zero_volume * max(size, 1e-3) ** 3:
         raise PartError(
             "no_volume",
             f"the closed surface encloses no volume ({volume:.3g} mm^3): it is flat or "
@@ -1185,7 +1193,7 @@ def _containment(
         faces = order[starts[j] : starts[j + 1]]
         faces = faces[np.round(np.linspace(0, len(faces) - 1, PROBES_PER_SHELL)).astype(int)]
         inward = -np.sign(shell_volume[j]) * normals[faces]
-        step = 1e-3 * float(np.linalg.norm(hi[j] - lo[j]))
+        step = PROBE_STEP_REL * float(np.linalg.norm(hi[j] - lo[j]))
         probes.append(centres[faces] + step * inward)
     inside = {}
     for j in range(n_shells):
@@ -1251,7 +1259,7 @@ def _join_bodies(mesh, labels, body, bodies, n_cavities, tol, label, split) -> l
         for j in range(i + 1, n):
             if np.any(lo[i] > hi[j] + tol) or np.any(lo[j] > hi[i] + tol):
                 continue
-            if solids[i].min_gap(solids[j], 2 * tol + 1e-9) <= tol:
+            if solids[i].min_gap(solids[j], 2 * tol + TOLERANCES.length) <= tol:
                 links.append((i, j))
     links = np.array(links, dtype=np.int64).reshape(-1, 2)
     graph = coo_matrix((np.ones(len(links)), (links[:, 0], links[:, 1])), shape=(n, n))

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fingerplan.model import Gripper
-from fingerplan.model.constants import GRAVITY
+from fingerplan.model.constants import GRAVITY, TOLERANCES
 
 from .collision import MeshCollider
 from .kinematics import Chains, boxes_overlap, finger_boxes, mirror_x
@@ -244,7 +244,7 @@ def clearance_boxes(
     grow = clearance if clearance > 0 else -tolerance
     out = np.array(boxes, dtype=float)
     face = 1 if outward else 0
-    flush = np.abs(out[:, face] - pad_x) <= 1e-6
+    flush = np.abs(out[:, face] - pad_x) <= TOLERANCES.flush
     out[:, ::2] -= grow
     out[:, 1::2] += grow
     set_back = -tolerance if outward else tolerance
@@ -308,7 +308,7 @@ def place_part(
     reason = np.zeros(n, dtype=np.int8)
     code = {r: i + 1 for i, r in enumerate(PLACEMENT_RULES)}
     pad = chains.pad_center
-    tol = 1e-9
+    tol = TOLERANCES.length
 
     jaw_x = frame.width / 2.0 - pad[:, 0]
     outward = np.all(chains.pad_normal == np.array([1, 0, 0]), axis=1)

@@ -43,6 +43,8 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.spatial import ConvexHull, QhullError, cKDTree
 
+from fingerplan.model.constants import TOLERANCES
+
 from .mesh import Part, PartError
 from .surfaces import coplanar_labels, length_tolerance
 
@@ -193,7 +195,7 @@ def rotation_to_table(normal: np.ndarray) -> np.ndarray:
     down = np.array([0.0, 0.0, -1.0])
     axis = np.cross(normal, down)
     sine, cosine = np.linalg.norm(axis), float(normal @ down)
-    if sine < 1e-12:
+    if sine < TOLERANCES.divisor:
         return np.eye(3) if cosine > 0 else np.diag([1.0, -1.0, -1.0])
     skew = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
     return np.eye(3) + skew + skew @ skew * ((1 - cosine) / sine**2)
@@ -559,7 +561,7 @@ def _edge_neighbours(hull) -> np.ndarray:
 def _choose(allowed, tilt, areas, normals) -> int:
     best = tilt[allowed].max()
     tied = allowed[tilt[allowed] >= best - TILT_TIE_DEG]
-    tied = tied[areas[tied] >= areas[tied].max() * (1 - 1e-6)]
+    tied = tied[areas[tied] >= areas[tied].max() * (1 - TOLERANCES.area_tie)]
     key = np.round(normals[tied], 6)
     return int(tied[np.lexsort((key[:, 0], key[:, 1], key[:, 2]))[0]])
 
@@ -641,9 +643,10 @@ def pose_from_matrix(part: Part, matrix) -> Pose:
     if not np.isfinite(matrix).all():
         raise PartError("bad_setting", "the pose holds NaN or infinite values", part.name)
     rotation = matrix[:3, :3]
-    if not np.allclose(matrix[3], [0, 0, 0, 1], atol=1e-9):
+    if not np.allclose(matrix[3], [0, 0, 0, 1], atol=TOLERANCES.pose_affine):
         raise PartError("bad_setting", "the pose's last row must be 0 0 0 1", part.name)
-    if not np.allclose(rotation.T @ rotation, np.eye(3), atol=1e-6) or np.linalg.det(rotation) < 0:
+    rigid = np.allclose(rotation.T @ rotation, np.eye(3), atol=TOLERANCES.pose_rigid)
+    if not rigid or np.linalg.det(rotation) < 0:
         raise PartError(
             "bad_setting",
             "the pose's rotation is not a proper rotation (orthonormal, determinant +1)",

@@ -29,6 +29,8 @@ import numpy as np
 import trimesh
 from shapely.geometry import Polygon
 
+from fingerplan.model.constants import TOLERANCES
+
 __all__ = [
     "gear_profile",
     "spur_gear",
@@ -316,7 +318,7 @@ def _jitter(mesh: trimesh.Trimesh, sigma: float, seed: int, bottom_sigma: float 
     normals = mesh.vertex_normals
     amount = rng.normal(0.0, sigma, len(mesh.vertices))
     if bottom_sigma is not None:
-        low = mesh.vertices[:, 2] <= mesh.bounds[0, 2] + 1e-9
+        low = mesh.vertices[:, 2] <= mesh.bounds[0, 2] + TOLERANCES.length
         amount[low] = rng.normal(0.0, bottom_sigma, int(low.sum()))
     mesh.vertices = mesh.vertices + normals * amount[:, None]
     return mesh
@@ -341,12 +343,12 @@ def scanned_brick(
     vertices, faces = trimesh.remesh.subdivide_to_size(box.vertices, box.faces, cell)
     mesh = trimesh.Trimesh(vertices, faces)
     vertices = mesh.vertices.copy()
-    top = vertices[:, 2] > 1e-9
+    top = vertices[:, 2] > TOLERANCES.length
     shape = (1 - (2 * vertices[:, 0] / x) ** 2) * (1 - (2 * vertices[:, 1] / y) ** 2)
     vertices[top, 2] += dome * shape[top] * (vertices[top, 2] / z) ** 2
     mesh = trimesh.Trimesh(vertices, mesh.faces, process=False)
     rng = np.random.default_rng(seed)
-    low = mesh.vertices[:, 2] <= 1e-9
+    low = mesh.vertices[:, 2] <= TOLERANCES.length
     amount = rng.normal(0.0, noise, len(mesh.vertices))
     amount[low] = rng.normal(0.0, bottom_noise, int(low.sum()))
     moved = mesh.vertices + mesh.vertex_normals * amount[:, None]

@@ -40,6 +40,8 @@ import trimesh
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import breadth_first_order, connected_components
 
+from fingerplan.model.constants import TOLERANCES
+
 from .mesh import Part
 
 __all__ = [
@@ -50,6 +52,9 @@ __all__ = [
     "surface_regions",
     "coplanar_labels",
     "length_tolerance",
+    "CYLINDER_AXIS_DEG",
+    "FIT_TOLERANCE",
+    "LENGTH_TOLERANCE_REL",
 ]
 
 REGION_ANGLE_DEG = 1.0
@@ -62,7 +67,8 @@ CYLINDER_AXIS_DEG = 2.0
 """A cylinder's faces have normals within this of perpendicular to its axis."""
 
 FIT_TOLERANCE = 0.01
-"""Vertices of a fitted sphere or cylinder lie within this fraction of its radius."""
+"""Vertices of a fitted sphere or cylinder lie within this fraction of its radius: a model
+parameter (how round a tessellated surface must be to be taken as one), not a float slack."""
 
 MIN_CURVED_FACES = 8
 """Fewer faces than this do not make a curved surface."""
@@ -101,7 +107,7 @@ class MeshArrays:
 
 def length_tolerance(mesh: trimesh.Trimesh) -> float:
     """Return the distance below which two points of ``mesh`` count as the same, mm."""
-    return max(LENGTH_TOLERANCE_REL * float(np.linalg.norm(mesh.extents)), 1e-6)
+    return max(LENGTH_TOLERANCE_REL * float(np.linalg.norm(mesh.extents)), TOLERANCES.same_point)
 
 
 @dataclass(frozen=True, eq=False, slots=True)
@@ -218,7 +224,7 @@ def surface_regions(
     sums = np.zeros((n_regions, 3))
     np.add.at(sums, labels[flat], normals_f[flat] * areas_f[flat, None])
     areas = np.bincount(labels[flat], weights=areas_f[flat], minlength=n_regions)
-    normals = sums / np.maximum(np.linalg.norm(sums, axis=1), 1e-300)[:, None]
+    normals = sums / np.maximum(np.linalg.norm(sums, axis=1), TOLERANCES.tiny)[:, None]
     for region, (normal, _) in fitted.items():
         normals[region] = normal
     centroids = mesh.triangles_center
@@ -226,12 +232,12 @@ def surface_regions(
         labels[flat],
         weights=np.einsum("ij,ij->i", normals[labels[flat]], centroids[flat]) * areas_f[flat],
         minlength=n_regions,
-    ) / np.maximum(areas, 1e-300)
+    ) / np.maximum(areas, TOLERANCES.tiny)
     for region, (_, offset) in fitted.items():
         offsets[region] = offset
     region_centroids = np.zeros((n_regions, 3))
     np.add.at(region_centroids, labels[flat], centroids[flat] * areas_f[flat, None])
-    region_centroids /= np.maximum(areas, 1e-300)[:, None]
+    region_centroids /= np.maximum(areas, TOLERANCES.tiny)[:, None]
     order = np.argsort(np.where(flat, labels, n_regions), kind="stable")[: int(flat.sum())]
     starts = np.searchsorted(labels[order], np.arange(n_regions + 1))
     curved = tuple(
@@ -275,12 +281,12 @@ def coplanar_labels(mesh, angle_tol_deg: float = REGION_ANGLE_DEG, mask=None) ->
     areas = mesh.area_faces
     n_labels = int(labels.max()) + 1
     sums = np.zeros((n_labels, 3))
-    np.add.at(sums, labels, normals * (areas[:, None] + 1e-300))
-    mean = sums / np.maximum(np.linalg.norm(sums, axis=1), 1e-300)[:, None]
+    np.add.at(sums, labels, normals * (areas[:, None] + TOLERANCES.tiny))
+    mean = sums / np.maximum(np.linalg.norm(sums, axis=1), TOLERANCES.tiny)[:, None]
     cos_face = np.einsum("ij,ij->i", normals, mean[labels])
     worst = np.full(n_labels, 1.0)
     np.minimum.at(worst, labels, np.where(mask, cos_face, 1.0))
-    drifted = np.flatnonzero(worst < np.cos(tol) - 1e-12)
+    drifted = np.flatnonzero(worst < np.cos(tol) - TOLERANCES.cosine)
     if len(drifted):
         next_label = n_labels
         cos_tol = np.cos(tol)
@@ -526,7 +532,7 @@ def _angular_span(normals: np.ndarray, basis: np.ndarray) -> float:
     return float(2 * np.pi - gaps.max())
 
 
-def _first_nonzero_positive(vector, eps=1e-9) -> bool:
+def _first_nonzero_positive(vector, eps=TOLERANCES.direction) -> bool:
     for value in vector:
         if abs(value) > eps:
             return value > 0

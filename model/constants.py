@@ -1,8 +1,10 @@
 """Physical constants and the numerical tolerances of the whole project, in one place.
 
-Every comparison of floats that needs slack takes its slack from :data:`TOLERANCES`
-(except the geometry package's own, which are still inline). Each value says what it is
-measured in and why it has the size it has; change one only with the test that pins it.
+Every comparison of floats that needs slack takes its slack from :data:`TOLERANCES`. Each
+value says what it is measured in and why it has the size it has; change one only with the
+test that pins it. Model parameters a user could meaningfully tune (the grasp search's
+angular tolerances, the shell gap of :data:`fingerplan.geometry.mesh.GAP_TOLERANCE`, a
+fitted surface's residual) are named, documented constants of the modules that use them.
 """
 
 from __future__ import annotations
@@ -76,6 +78,61 @@ class Tolerances:
     check_angle_deg : float
         ``fingerplan check``: grasp normals along the jaw axis within this, degrees (the
         grasp search uses 2).
+    length : float
+        Lengths equal within this, mm: float round-off on coordinates of a few hundred mm
+        (about 1e-13 mm) stays far below it, and no design length comes near it. A jaw at
+        the stroke's end, a point on a box face or a pad's edge, boxes that only touch
+        (eq. 9), a pad position as long as the best, the floor of an insert, a flat raster
+        block, the search distance of two shells' gap.
+    area : float
+        Areas equal within this, mm^2 (pad positions that cover as much as the best).
+    direction : float
+        A component of a unit vector within this of zero is zero; the sign convention of an
+        axis then falls to its next component.
+    divisor : float
+        A divisor at most this in magnitude counts as zero and is not divided by (a unit
+        vector's component, the sine of a rotation angle, a raster edge's extent in cells).
+    tiny : float
+        Floor of a norm, an area or a volume that is divided by: only an exact zero meets
+        it, which then gives zero rather than NaN.
+    grid : float
+        Slack of raster coordinates, in cells: a point within this of a node or a border lies
+        on it (rounding a span to the nodes it covers, inside tests).
+    border : float
+        A point is looked up this far, in cells, on either side of a raster line, so that a
+        point on a border counts for the cells on both sides.
+    edge_on : float
+        A triangle whose projection has a doubled signed area of at most this, in cells
+        squared, is seen edge-on (it covers no raster node, and faces no way).
+    barycentric : float
+        A raster node whose barycentric coordinates are within this of the triangle's lie in
+        it, so a node on an edge shared by two triangles belongs to both.
+    lowering : float
+        A surface this little above a level, mm, is at it: lowering a raster under points
+        stops at round-off.
+    cosine : float
+        Cosines equal within this (a face normal exactly at the angle allowed is within it).
+    zero_area : float
+        A face whose area is at most this times the square of the mesh's scale (at least
+        1 mm) has none, and is dropped as degenerate.
+    zero_volume : float
+        A shell or a body whose volume is at most this times the cube of the part's
+        bounding-box diagonal (at least 1e-3 mm) has none (a flat sheet, an open surface).
+    same_point : float
+        Two points of a part at most this far apart, mm, are one point, however small the
+        part (the floor of :func:`fingerplan.geometry.surfaces.length_tolerance`).
+    area_tie : float
+        Faces whose area is within this fraction of the largest tie (stable poses).
+    pose_affine : float
+        A given pose's last row is 0 0 0 1 within this.
+    pose_rigid : float
+        A given pose's rotation is orthonormal within this (each entry of R^T R).
+    flush : float
+        A box face within this of the pad plane, mm, is flush with the pad (the pad face is
+        not moved when boxes are grown or set back).
+    imprint : float
+        An insert's imprinted surface at most this below the levels it must reach, mm,
+        reaches them.
     """
 
     rule: float = 1e-9
@@ -102,6 +159,25 @@ class Tolerances:
     check_rigid: float = 1e-6
     check_contact_extra: float = 1e-6
     check_angle_deg: float = 2.5
+    length: float = 1e-9
+    area: float = 1e-9
+    direction: float = 1e-9
+    divisor: float = 1e-12
+    tiny: float = 1e-300
+    grid: float = 1e-9
+    border: float = 1e-7
+    edge_on: float = 1e-12
+    barycentric: float = 1e-9
+    lowering: float = 1e-12
+    cosine: float = 1e-12
+    zero_area: float = 1e-12
+    zero_volume: float = 1e-9
+    same_point: float = 1e-6
+    area_tie: float = 1e-6
+    pose_affine: float = 1e-9
+    pose_rigid: float = 1e-6
+    flush: float = 1e-6
+    imprint: float = 1e-6
 
 
 TOLERANCES = Tolerances()

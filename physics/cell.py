@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from fingerplan.model import Configuration, FingerplanError, InputError, SequenceSet, load_kit
+from fingerplan.model.constants import GRAVITY
 
 from .primitives import grasp_primitives
 
@@ -175,7 +176,7 @@ class Cell:
     @property
     def weight(self) -> float:
         """The part's weight, N."""
-        return self.mass * 9.81
+        return self.mass * GRAVITY
 
     def vertices_in_gripper(self) -> np.ndarray:
         """Return the part's vertices in G at the grasp, (n, 3) mm."""

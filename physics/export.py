@@ -31,6 +31,7 @@ import mujoco
 import numpy as np
 
 from fingerplan.model import FingerplanError, InputError
+from fingerplan.model.constants import GRAVITY
 
 __all__ = ["FORMATS", "ExportError", "Configured", "configured", "export", "gripper_spec"]
 
@@ -198,7 +199,7 @@ def gripper_spec(
     spec.compiler.degree = False
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
     spec.option.noslip_iterations = 10
-    spec.option.gravity = [0.0, 0.0, 9.81]  # G's z points from the housing to the fingertips
+    spec.option.gravity = [0.0, 0.0, GRAVITY]  # G's z points from the housing to the fingertips
     world = spec.worldbody
     world.add_light(name="key", pos=[0.15, -0.3, -0.3], dir=[-0.4, 0.8, 0.6])
     base = world.add_body(name="gripper")

@@ -45,6 +45,8 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 
+from fingerplan.model.constants import GRAVITY
+
 __all__ = ["PAD_BEDS", "PhysicsSettings", "Thresholds"]
 
 PAD_BEDS = ("winkler", "rigid")
@@ -53,8 +55,8 @@ PAD_BEDS = ("winkler", "rigid")
 LEGACY = {"pad_bed": "rigid"}
 """Settings a record written before they existed was simulated with."""
 
-G_MM = 9810.0
-"""Standard gravity, mm/s^2."""
+G_MM = GRAVITY * 1000.0
+"""Standard gravity, mm/s^2 (:data:`~fingerplan.model.constants.GRAVITY` in mm)."""
 
 
 @dataclass(frozen=True, eq=False, slots=True)
