@@ -84,6 +84,6 @@ def test_contact_settings_refuse_negative_or_non_finite_values(name, value):
 
 def test_contact_settings_defaults_and_serialisation():
     s = Settings()
-    assert (s.soft_contact_radius, s.torsional_mu, s.part_clearance) == (1.0, None, 0.5)
+    assert (s.soft_contact_radius, s.torsional_mu, s.part_clearance) == (0.25, None, 0.5)
     out = s.replace(torsional_mu=0.05, soft_contact_radius=0.0).to_dict()
     assert out["torsional_mu"] == 0.05 and out["soft_contact_radius"] == 0.0
