@@ -44,10 +44,11 @@ import trimesh
 from fingerplan.geometry import inserts as ig
 from fingerplan.geometry.grasps import Contacts
 from fingerplan.geometry.kinematics import Chains, finger_boxes, mirror_x
-from fingerplan.geometry.placement import PLACEMENT_RULES, PLACEMENT_TEXT, GraspFrame, place_part
+from fingerplan.geometry.placement import PLACEMENT_RULES, PLACEMENT_TEXT, GraspFrame
 from fingerplan.inserts import PartInsert
 from fingerplan.model import PartStatus, Settings
 from fingerplan.model.utility import CRITERIA, ScoreRanges, flexibility_levels
+from fingerplan.pipeline import place
 from fingerplan.results import (
     Grip,
     ModuleBox,
@@ -121,6 +122,15 @@ class InsertGrip:
     seconds: float
 
 
+
+def _in_file_frame(contacts: Contacts, rest_to_file: np.ndarray) -> Contacts:
+    """Return contacts given in the resting frame in the part file's frame."""
+    return replace(
+        contacts,
+        points=trimesh.transform_points(contacts.points, rest_to_file),
+        normals=np.asarray(contacts.normals) @ rest_to_file[:3, :3].T,
+    )
+
 def _turn(angle_deg: float) -> np.ndarray:
     return trimesh.transformations.rotation_matrix(np.radians(angle_deg), [0.0, 0.0, 1.0])
 
@@ -184,18 +194,13 @@ def _place(one: Chains, vertices, faces, grasp, jaw, pre, com, mass, gripper, se
     frame = GraspFrame.build(vertices, faces, points, [1.0, 0.0, 0.0], width, com, mass)
     # The open fingers stand at the insert grasp's pre-grasp opening.
     frame = replace(frame, half_extent=float(pre + pad[0] - settings.pre_grasp_margin))
-    return place_part(
+    return place(
         one,
         frame,
         gripper,
-        pre_grasp_margin=settings.pre_grasp_margin,
-        table_clearance=settings.table_clearance,
-        housing_clearance=settings.housing_clearance,
-        contact_tolerance=settings.contact_tolerance,
-        part_clearance=settings.part_clearance,
-        safety=settings.safety,
-        slide_ok=lambda slides: np.zeros(len(slides), dtype=bool),
+        settings,
         collide=True,
+        slide_ok=lambda slides: np.zeros(len(slides), dtype=bool),
     )
 
 
@@ -381,14 +386,7 @@ def _grip(stage, found: InsertGrip, chains: Chains, gripper, settings: Settings)
     points_rest = trimesh.transform_points(points_g, gripper_to_rest)
     normals_rest = np.array([[-1.0, 0, 0], [1.0, 0, 0]]) @ gripper_to_rest[:3, :3].T
     quality = replace(design.quality, force_floor=float(gripper.force_min))
-    c = quality.contacts
-    contacts = Contacts(
-        points=trimesh.transform_points(c.points, rest_to_file),
-        normals=np.asarray(c.normals) @ rest_to_file[:3, :3].T,
-        mu=c.mu,
-        torsional_mu=c.torsional_mu,
-        side=c.side,
-    )
+    contacts = _in_file_frame(quality.contacts, rest_to_file)
     grasp = PlacedGrasp(
         kind="insert",
         points=trimesh.transform_points(points_rest, rest_to_file),
@@ -734,14 +732,7 @@ def with_pair_quality(plan: Plan, design) -> Plan:
             continue
         quality = replace(served[part.name], force_floor=float(plan.gripper.force_min))
         rest_to_file = np.linalg.inv(grip.pose)
-        c = quality.contacts
-        contacts = Contacts(
-            points=trimesh.transform_points(c.points, rest_to_file),
-            normals=np.asarray(c.normals) @ rest_to_file[:3, :3].T,
-            mu=c.mu,
-            torsional_mu=c.torsional_mu,
-            side=c.side,
-        )
+        contacts = _in_file_frame(quality.contacts, rest_to_file)
         grasp = replace(grip.grasp, contacts=contacts, quality=quality)
         utility = grip.utility
         if "grasp_quality" in CRITERIA:  # its level follows the grasp rated on the pair

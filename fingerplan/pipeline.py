@@ -554,8 +554,12 @@ def slid_grasp(grasp: Grasp, slide: float) -> Grasp | None:
     return clip_at(grasp, np.asarray(grasp.pad_center) + np.array([0.0, slide]))
 
 
-def place(chains, frame, gripper, settings, collide=False) -> Placement:
-    """Place a grasp frame against chains with the run's margins (``collide``: sweep FCL)."""
+def place(chains, frame, gripper, settings, collide=False, slide_ok=None) -> Placement:
+    """Place a grasp frame against chains with the run's margins.
+
+    ``collide``: also sweep the motion through FCL; ``slide_ok``: which pad slides the
+    grasp allows, as :func:`~fingerplan.geometry.placement.place_part` takes it.
+    """
     return place_part(
         chains,
         frame,
@@ -566,6 +570,7 @@ def place(chains, frame, gripper, settings, collide=False) -> Placement:
         contact_tolerance=settings.contact_tolerance,
         part_clearance=settings.part_clearance,
         safety=settings.safety,
+        slide_ok=slide_ok,
         collide=collide,
     )
 

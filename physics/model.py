@@ -365,19 +365,21 @@ def build_spec(
     part.fullinertia = [
         inertia[0, 0], inertia[1, 1], inertia[2, 2], inertia[0, 1], inertia[0, 2], inertia[1, 2]
     ]  # fmt: skip
+    # Every collision geom of the part: its contact settings, massless (the body has the
+    # plan's mass and the mesh's inertia).
+    surface = {
+        "conaffinity": _PART_AFFINITY,
+        "friction": friction,
+        "condim": settings.condim,
+        "solref": settings.solref,
+        "solimp": settings.solimp,
+        "rgba": [0.95, 0.6, 0.2, 1],
+        "density": 0.0,
+    }
     for i, hull in enumerate(hulls):
         spec.add_mesh(name=f"part_{i}", uservert=(np.asarray(hull, float) * M_PER_MM).ravel())
         part.add_geom(
-            name=f"part/{i}",
-            type=mujoco.mjtGeom.mjGEOM_MESH,
-            meshname=f"part_{i}",
-            conaffinity=_PART_AFFINITY,
-            friction=friction,
-            condim=settings.condim,
-            solref=settings.solref,
-            solimp=settings.solimp,
-            rgba=[0.95, 0.6, 0.2, 1],
-            density=0.0,
+            name=f"part/{i}", type=mujoco.mjtGeom.mjGEOM_MESH, meshname=f"part_{i}", **surface
         )
     for i, primitive in enumerate(cell.primitives):
         shape = {
@@ -391,16 +393,7 @@ def build_spec(
                 "quat": _quat(_z_to(primitive.axis)),
             }
         part.add_geom(
-            name=f"part/{primitive.kind}{i}",
-            pos=primitive.center * M_PER_MM,
-            conaffinity=_PART_AFFINITY,
-            friction=friction,
-            condim=settings.condim,
-            solref=settings.solref,
-            solimp=settings.solimp,
-            rgba=[0.95, 0.6, 0.2, 1],
-            density=0.0,
-            **shape,
+            name=f"part/{primitive.kind}{i}", pos=primitive.center * M_PER_MM, **surface, **shape
         )
     world.add_camera(
         name="side",
