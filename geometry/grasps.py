@@ -115,6 +115,10 @@ RASTER_CELLS_PER_PAD = 24
 MAX_RASTER_CELLS = 250_000
 """Cap on raster size; the cells grow beyond it."""
 
+CLEAR_FIRST_STAGE = 64
+"""Largest obstacle triangles rastered first when placing a pad: often they alone block
+every position, and the rest need not be rastered (a cost setting, not a model one)."""
+
 CORNER_TOLERANCE = 0.01
 """Contact-hull corners closer than this fraction of the pad's shorter side to the hull
 without them go (0.24 mm for a 24 mm pad): a model parameter that simplifies a tessellated
@@ -773,6 +777,13 @@ class _Obstacle:
         self.inward = inward  # (k, 3, 2) unit edge normals pointing into the triangle
         self.offset = np.einsum("kjd,kjd->kj", inward, uz)  # inside: inward . p >= offset
 
+    def subset(self, index) -> _Obstacle:
+        """Return the obstacle of triangles ``index`` (s,) only."""
+        part = object.__new__(_Obstacle)
+        part.uz, part.lo, part.hi = self.uz[index], self.lo[index], self.hi[index]
+        part.inward, part.offset = self.inward[index], self.offset[index]
+        return part
+
     @classmethod
     def of(cls, uz: np.ndarray, tol: float):
         if len(uz) == 0:
@@ -1143,13 +1154,11 @@ def _best_center(overlap, blocked, pad, target, min_center_z, tol, clearance=0.0
     centers_z = origin[1] + (np.arange(covered.shape[1]) + window[1] / 2) * cell
     cu_grid, cz_grid = np.meshgrid(centers_u, centers_z, indexing="ij")
     ok = covered > 0
-    if blocked is not None:
-        margin = 0.75 * cell + (clearance + tol if clearance > 0 else 0.0)
-        hit = blocked.raster(origin, cell, grid_u.shape, margin)
-        hit = hit.astype(np.int64)
-        ok &= _window_sums(hit, window) == 0
     if min_center_z is not None:
         ok &= cz_grid >= min_center_z - tol
+    if blocked is not None:
+        margin = 0.75 * cell + (clearance + tol if clearance > 0 else 0.0)
+        ok = _clear_windows(blocked, origin, cell, grid_u.shape, margin, window, ok)
     if not ok.any():
         return None
     best = covered[ok].max()
@@ -1161,6 +1170,73 @@ def _best_center(overlap, blocked, pad, target, min_center_z, tol, clearance=0.0
     distance = np.where(tied, distance, np.inf)
     i, j = np.unravel_index(np.argmin(distance), distance.shape)
     return np.array([cu_grid[i, j], cz_grid[i, j]])
+
+
+def _clear_windows(blocked, origin, cell, shape, margin, window, ok) -> np.ndarray:
+    """Return the windows of ``ok`` that no cell of ``blocked``'s raster falls in.
+
+    Exactly ``ok & (_window_sums(blocked.raster(origin, cell, shape, margin), window) ==
+    0)``, found in stages so that an obstructed pad costs less than the whole raster: the
+    triangles of the largest area first, then of the others only those whose cells (their
+    bounding box) reach a window still clear, since cells in no such window change nothing.
+
+    Parameters
+    ----------
+    blocked : _Obstacle
+    origin : (2,) float
+        Lower-left corner of the cell grid, mm.
+    cell : float
+        Cell size, mm.
+    shape : (2,) int
+        Cells of the grid.
+    margin : float
+        As :meth:`_Obstacle.raster`, mm.
+    window : (2,) int
+        Cells of a pad window.
+    ok : (a, b) bool
+        Candidate windows by lower-left cell, as :func:`_window_sums` indexes them.
+
+    Returns
+    -------
+    (a, b) bool
+    """
+    ok = ok.copy()
+    wu, wz = min(window[0], shape[0]), min(window[1], shape[1])
+    e1, e2 = blocked.uz[:, 1] - blocked.uz[:, 0], blocked.uz[:, 2] - blocked.uz[:, 0]
+    order = np.argsort(-(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]), kind="stable")
+    stages = (order[:CLEAR_FIRST_STAGE], order[CLEAR_FIRST_STAGE:])
+    for k, stage in enumerate(stages):
+        if not ok.any():
+            break
+        if k > 0:
+            stage = stage[_reach_clear(blocked, stage, origin, cell, shape, margin, (wu, wz), ok)]
+        if len(stage) == 0:
+            continue
+        hit = blocked.subset(stage).raster(origin, cell, shape, margin)
+        ok &= _window_sums(hit.astype(np.int64), window) == 0
+    return ok
+
+
+def _reach_clear(blocked, stage, origin, cell, shape, margin, window, ok) -> np.ndarray:
+    """Whether each triangle ``stage`` (s,) of ``blocked`` has a cell in a window of ``ok``.
+
+    A triangle's cells lie in the box of cells :meth:`_Obstacle.raster` tests it over; a
+    window (lower-left cell ``(a, b)``, ``window`` cells) meets the box when ``a`` lies in
+    ``[start - wu + 1, stop]`` and ``b`` likewise, counted on a summed table of ``ok``.
+    """
+    lo, hi = blocked.lo[stage], blocked.hi[stage]
+    start = np.ceil((lo - margin - origin) / cell - 0.5).astype(np.int64)
+    stop = np.floor((hi + margin - origin) / cell - 0.5).astype(np.int64)
+    start = np.maximum(start, 0)
+    stop = np.minimum(stop, np.array(shape) - 1)
+    table = np.zeros((ok.shape[0] + 1, ok.shape[1] + 1), dtype=np.int64)
+    table[1:, 1:] = ok.cumsum(0).cumsum(1)
+    a0 = np.clip(start[:, 0] - window[0] + 1, 0, ok.shape[0])
+    b0 = np.clip(start[:, 1] - window[1] + 1, 0, ok.shape[1])
+    a1 = np.clip(stop[:, 0] + 1, 0, ok.shape[0])
+    b1 = np.clip(stop[:, 1] + 1, 0, ok.shape[1])
+    count = table[a1, b1] - table[a0, b1] - table[a1, b0] + table[a0, b0]
+    return (stop >= start).all(axis=1) & (a1 > a0) & (b1 > b0) & (count > 0)
 
 
 def _window_sums(mask: np.ndarray, window) -> np.ndarray:
