@@ -115,9 +115,16 @@ RASTER_CELLS_PER_PAD = 24
 MAX_RASTER_CELLS = 250_000
 """Cap on raster size; the cells grow beyond it."""
 
-CLEAR_FIRST_STAGE = 64
-"""Largest obstacle triangles rastered first when placing a pad: often they alone block
-every position, and the rest need not be rastered (a cost setting, not a model one)."""
+CLEAR_STAGES = (4, 32)
+"""How many of the largest obstacle triangles are rastered by each stage of placing a
+pad: often the first few block every position and the rest need not be rastered, and
+each later stage rasters only triangles reaching a position still clear (a cost
+setting, not a model one)."""
+
+AXIS_CACHE_BYTES = 64_000_000
+"""Memory a grasp search keeps per-axis face data in (extents, projected obstacles), bytes;
+beyond it the oldest axis goes (a cost setting: for a 200k-face part one axis needs about
+37 MB)."""
 
 CORNER_TOLERANCE = 0.01
 """Contact-hull corners closer than this fraction of the pad's shorter side to the hull
@@ -676,7 +683,7 @@ class _Context:
         self.depth = PAD_DEPTH
         self.clearance = 0.0
         self._polygons = {}
-        self._extents = {}
+        self._by_axis = _ByteCache(AXIS_CACHE_BYTES)
         self.z_hi = self.triangles[..., 2].max(axis=1)
         self.z_lo = self.triangles[..., 2].min(axis=1)
         self.min_center_z = None if min_pad_bottom is None else min_pad_bottom + pad[1] / 2
@@ -733,7 +740,7 @@ class _Context:
         )
         if not beyond.any():
             return None
-        return _Obstacle.of(self.uz(self.triangles[beyond], axis), self.tol)
+        return self._obstacle(axis, beyond)
 
     def gap_obstruction(self, axis, t_low, t_high, window):
         """Material in the gap ``(t_low, t_high)`` along ``axis``, projected into the pad plane.
@@ -747,18 +754,78 @@ class _Context:
         near &= (t_hi > t_low + self.tol) & (t_lo < t_high - self.tol)
         if not near.any():
             return None
-        return _Obstacle.of(self.uz(self.triangles[near], axis), self.tol)
+        return self._obstacle(axis, near)
 
     def _face_extents(self, axis):
         """Per face (F,): largest and smallest t along ``axis`` and u across it (cached)."""
-        key = tuple(np.round(axis, 12))
-        if key not in self._extents:
-            if len(self._extents) > 32:
-                self._extents.clear()
+        key = ("extents", *np.round(axis, 12))
+        found = self._by_axis.get(key)
+        if found is None:
             t = (self.vertices @ axis)[self.faces]
             u = (self.vertices[:, 1] * axis[0] - self.vertices[:, 0] * axis[1])[self.faces]
-            self._extents[key] = (t.max(axis=1), t.min(axis=1), u.max(axis=1), u.min(axis=1))
-        return self._extents[key]
+            found = (t.max(axis=1), t.min(axis=1), u.max(axis=1), u.min(axis=1))
+            self._by_axis.put(key, found, sum(a.nbytes for a in found))
+        return found
+
+    def _obstacle(self, axis, faces: np.ndarray):
+        """Return the obstacle of faces ``faces`` (F,) bool projected along ``axis``, or None.
+
+        The faces' triangles in face order, less those of no more than ``tol**2`` area
+        (:meth:`_Obstacle.large`); each face's is worked out once per axis (cached).
+        """
+        key = ("obstacle", *np.round(axis, 12))
+        known = self._by_axis.get(key)
+        n = len(self.faces)
+        if known is None:
+            known = {
+                "done": np.zeros(n, bool),
+                "kept": np.zeros(n, bool),
+                "uz": np.zeros((n, 3, 2)),
+                "lo": np.zeros((n, 2)),
+                "hi": np.zeros((n, 2)),
+                "inward": np.zeros((n, 3, 2)),
+                "offset": np.zeros((n, 3)),
+            }
+            self._by_axis.put(key, known, sum(a.nbytes for a in known.values()))
+        new = np.flatnonzero(faces & ~known["done"])
+        if len(new):
+            known["done"][new] = True
+            uz = self.uz(self.triangles[new], axis)
+            kept = _Obstacle.large(uz, self.tol)
+            if kept.any():
+                fresh = _Obstacle(uz[kept])
+                rows = new[kept]
+                known["kept"][rows] = True
+                for name in ("uz", "lo", "hi", "inward", "offset"):
+                    known[name][rows] = getattr(fresh, name)
+        chosen = np.flatnonzero(faces & known["kept"])
+        if len(chosen) == 0:
+            return None
+        return _Obstacle.from_arrays(**{name: known[name][chosen] for name in _Obstacle.FIELDS})
+
+
+class _ByteCache:
+    """Entries by key, the oldest dropped once they hold more than ``budget`` bytes.
+
+    The newest entry stays even when it alone is larger.
+    """
+
+    def __init__(self, budget: int):
+        self.budget = int(budget)
+        self._entries = {}
+        self._sizes = {}
+
+    def get(self, key):
+        return self._entries.get(key)
+
+    def put(self, key, value, nbytes: int) -> None:
+        self._entries.pop(key, None)
+        self._sizes.pop(key, None)
+        while self._entries and sum(self._sizes.values()) + nbytes > self.budget:
+            oldest = next(iter(self._entries))
+            del self._entries[oldest], self._sizes[oldest]
+        self._entries[key] = value
+        self._sizes[key] = int(nbytes)
 
 
 class _Obstacle:
@@ -777,21 +844,26 @@ class _Obstacle:
         self.inward = inward  # (k, 3, 2) unit edge normals pointing into the triangle
         self.offset = np.einsum("kjd,kjd->kj", inward, uz)  # inside: inward . p >= offset
 
-    def subset(self, index) -> _Obstacle:
-        """Return the obstacle of triangles ``index`` (s,) only."""
-        part = object.__new__(_Obstacle)
-        part.uz, part.lo, part.hi = self.uz[index], self.lo[index], self.hi[index]
-        part.inward, part.offset = self.inward[index], self.offset[index]
-        return part
+    FIELDS = ("uz", "lo", "hi", "inward", "offset")
 
     @classmethod
-    def of(cls, uz: np.ndarray, tol: float):
-        if len(uz) == 0:
-            return None
+    def from_arrays(cls, **arrays) -> _Obstacle:
+        """Return the obstacle of the given :attr:`FIELDS` arrays (as ``__init__`` sets them)."""
+        obstacle = object.__new__(cls)
+        for name in cls.FIELDS:
+            setattr(obstacle, name, arrays[name])
+        return obstacle
+
+    def subset(self, index) -> _Obstacle:
+        """Return the obstacle of triangles ``index`` (s,) only."""
+        return _Obstacle.from_arrays(**{name: getattr(self, name)[index] for name in self.FIELDS})
+
+    @staticmethod
+    def large(uz: np.ndarray, tol: float) -> np.ndarray:
+        """Whether each triangle (k, 3, 2) is more than ``tol**2`` in area (k,) bool."""
         e1, e2 = uz[:, 1] - uz[:, 0], uz[:, 2] - uz[:, 0]
         area = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
-        uz = uz[area > tol * tol]
-        return cls(uz) if len(uz) else None
+        return area > tol * tol
 
     def hits(self, boxes) -> np.ndarray:
         """Whether each open box (m, 4) ``(u0, z0, u1, z1)`` overlaps a triangle (m,) bool.
@@ -946,8 +1018,15 @@ def _flat_grasps(
         axes[~apart],
         is_inside[~apart],
     )
-    for r0, r1, axis, flag in zip(first, second, axes, is_inside, strict=True):
-        outcome = _flat_pair(ctx, surfaces, normals, int(r0), int(r1), axis, bool(flag))
+    # pairs of one axis one after the other, so that its cached face data serve them all;
+    # the outcomes kept in pair order
+    keys = [tuple(np.round(axis, 12)) for axis in axes]
+    outcomes = [None] * len(keys)
+    for k in sorted(range(len(keys)), key=keys.__getitem__):
+        outcomes[k] = _flat_pair(
+            ctx, surfaces, normals, int(first[k]), int(second[k]), axes[k], bool(is_inside[k])
+        )
+    for outcome in outcomes:
         if isinstance(outcome, Grasp):
             grasps.append(outcome)
         else:
@@ -1204,7 +1283,8 @@ def _clear_windows(blocked, origin, cell, shape, margin, window, ok) -> np.ndarr
     wu, wz = min(window[0], shape[0]), min(window[1], shape[1])
     e1, e2 = blocked.uz[:, 1] - blocked.uz[:, 0], blocked.uz[:, 2] - blocked.uz[:, 0]
     order = np.argsort(-(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]), kind="stable")
-    stages = (order[:CLEAR_FIRST_STAGE], order[CLEAR_FIRST_STAGE:])
+    bounds = [0, *(b for b in CLEAR_STAGES if b < len(order)), len(order)]
+    stages = [order[a:b] for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
     for k, stage in enumerate(stages):
         if not ok.any():
             break
