@@ -763,7 +763,7 @@ class _Context:
         if found is None:
             t = (self.vertices @ axis)[self.faces]
             u = (self.vertices[:, 1] * axis[0] - self.vertices[:, 0] * axis[1])[self.faces]
-            found = (t.max(axis=1), t.min(axis=1), u.max(axis=1), u.min(axis=1))
+            found = (_corner_max(t), _corner_min(t), _corner_max(u), _corner_min(u))
             self._by_axis.put(key, found, sum(a.nbytes for a in found))
         return found
 
@@ -804,6 +804,16 @@ class _Context:
         return _Obstacle.from_arrays(**{name: known[name][chosen] for name in _Obstacle.FIELDS})
 
 
+def _corner_max(values: np.ndarray) -> np.ndarray:
+    """``values.max(axis=1)`` of per-triangle values (k, 3, ...), elementwise (faster)."""
+    return np.maximum(np.maximum(values[:, 0], values[:, 1]), values[:, 2])
+
+
+def _corner_min(values: np.ndarray) -> np.ndarray:
+    """``values.min(axis=1)`` of per-triangle values (k, 3, ...), elementwise (faster)."""
+    return np.minimum(np.minimum(values[:, 0], values[:, 1]), values[:, 2])
+
+
 class _ByteCache:
     """Entries by key, the oldest dropped once they hold more than ``budget`` bytes.
 
@@ -837,7 +847,7 @@ class _Obstacle:
         uz = uz.copy()
         uz[clockwise] = uz[clockwise][:, ::-1]
         self.uz = uz
-        self.lo, self.hi = uz.min(axis=1), uz.max(axis=1)
+        self.lo, self.hi = _corner_min(uz), _corner_max(uz)
         edges = uz[:, [1, 2, 0]] - uz
         inward = np.stack([-edges[..., 1], edges[..., 0]], axis=-1)
         inward /= np.maximum(np.linalg.norm(inward, axis=-1, keepdims=True), TOLERANCES.tiny)
