@@ -181,7 +181,15 @@ WRONG = [DELETE, "text", True, [], {}, math.nan, 1e308, -1, [[1, 2], [3]], dt.da
 NaN, a huge float, a negative int, a ragged nested list, a datetime."""
 
 
-@pytest.mark.parametrize("name, path", KEY_PATHS, ids=lambda x: ".".join(map(str, x)))
+# Every 8th key path in the fast loop, all of them with the slow tests.
+@pytest.mark.parametrize(
+    "name, path",
+    [
+        p if k % 8 == 0 else pytest.param(*p, marks=pytest.mark.slow)
+        for k, p in enumerate(KEY_PATHS)
+    ],
+    ids=lambda x: ".".join(map(str, x)),
+)
 def test_every_key_with_each_wrong_value(name, path, tmp):
     for value in WRONG:
         doc = _deep(DOCS[name])

@@ -20,6 +20,7 @@ def test_convex_part_is_its_own_hull(tmp_path):
     assert not result.cached
 
 
+@pytest.mark.slow
 def test_concave_part_gives_pieces_with_a_small_volume_error(tmp_path):
     hollow = spectrum_part("hollow", 3)
     assert hollow.convex_hull.volume > 1.5 * hollow.volume  # truly non-convex
@@ -36,6 +37,7 @@ def test_concave_part_gives_pieces_with_a_small_volume_error(tmp_path):
     assert covered.mean() > 0.97
 
 
+@pytest.mark.slow
 def test_the_cache_returns_the_same_pieces(tmp_path):
     hollow = spectrum_part("hollow", 2)
     first = decompose(hollow, content_hash="abc", cache=tmp_path)

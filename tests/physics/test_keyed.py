@@ -52,12 +52,14 @@ def _required_case(plan, settings=None):
     return case
 
 
+@pytest.mark.slow
 def test_the_required_force_holds_by_the_pads_faces_alone(keyed_plan):
     case = _required_case(keyed_plan)
     assert case.verdict == "holds"
     assert not [c for c in case.other_contacts if "reversed" in c["with"]]
 
 
+@pytest.mark.slow
 def test_half_the_required_force_does_not_hold(keyed_plan):
     plan = json.loads(json.dumps(keyed_plan))
     entry = plan["parts"][0]
