@@ -15,7 +15,7 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	$(VENV)/bin/fingerplan demo
 
-# Everything: ruff, mypy and every test (about 3 minutes on 2 cores).
+# Everything: ruff, mypy and every test (about 6 minutes on 2 cores).
 test: $(STAMP) chromium gl
 	$(VENV)/bin/ruff check .
 	$(PY) tools/typecheck.py

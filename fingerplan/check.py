@@ -574,6 +574,13 @@ def _check_holding_model(data: dict, context: CheckContext) -> list:
     """Check the plan's holding model against its settings, gripper and gripped parts."""
     model, settings, gripper = data["holding_model"], data["settings"], context.gripper
     problems = []
+    from fingerplan.quality import HOLDING_MODEL_TEXT
+
+    # A plan states what its forces assume; where it does, that must be what this version
+    # computes (plans written before a key existed leave it out).
+    for key, value in HOLDING_MODEL_TEXT.items():
+        if key in model and model[key] != value:
+            problems.append(f"holding model: {key} {model[key]!r} is not this version's {value!r}")
     mu = float(settings.get("mu", 0.3))
     if abs(float(model.get("mu", -1)) - mu) > TOLERANCES.check_rigid:
         problems.append(f"holding model: mu {model.get('mu')} is not the settings' {mu}")

@@ -338,6 +338,7 @@ class _Progress:
 
     def __init__(self, enabled: bool, total: int, label: str):
         self.bar = None
+        self.simulations = 0
         if enabled and total:
             from rich.console import Console
             from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
@@ -371,7 +372,7 @@ class _Progress:
 
     def simulated(self, *_):
         if self.bar:
-            self.simulations = getattr(self, "simulations", 0) + 1
+            self.simulations += 1
             self.bar.update(self.task, description=f"simulated {self.simulations} grasp(s)")
 
 
@@ -955,7 +956,11 @@ def _fill_kit_design(p) -> None:
     )
     _add_part_options(p)
     p.add_argument("--top", type=int, default=_defaults().top_grasps, help="grasps kept per part")
-    p.add_argument("--weights", default=None, help="utility weights, e.g. projection=0.3,...")
+    p.add_argument(
+        "--weights",
+        default=None,
+        help="utility weights: a preset (paper, robust) and/or criterion=weight,... as for plan",
+    )
     p.add_argument(
         "--max-configs", type=int, default=_defaults().max_configs, help="at most this many"
     )

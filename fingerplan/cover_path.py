@@ -276,6 +276,8 @@ def stable_pose_of(stage: PartGrasps) -> StablePose | None:
     if pose is None or stage.pose_among < 1 or pose.given:
         return None
     return StablePose(pose.index, pose.tilt_angle_deg, pose.probability, stage.pose_among)
+
+
 def candidate_grip(pool: CandidatePool, part: int, variant: int, config: int):
     """Return the grip (and scene) a candidate of a verifier's pool would give the plan.
 

@@ -66,6 +66,9 @@ __all__ = [
     "insert_grip",
     "insert_grips",
     "with_insert_grips",
+    "with_pair_quality",
+    "check_insert_grasp",
+    "lowest_height",
     "file_mesh",
 ]
 
@@ -103,7 +106,7 @@ class InsertGrip:
         The part's width between its extremes along the grasp axis there, mm.
     table_z : float
         The table plane in G, mm.
-    scores : (5,) int
+    scores : (6,) int
         Utility levels in criteria order (flexibility set for the configuration with it).
     seconds : float
     """
@@ -122,7 +125,6 @@ class InsertGrip:
     seconds: float
 
 
-
 def _in_file_frame(contacts: Contacts, rest_to_file: np.ndarray) -> Contacts:
     """Return contacts given in the resting frame in the part file's frame."""
     return replace(
@@ -130,6 +132,7 @@ def _in_file_frame(contacts: Contacts, rest_to_file: np.ndarray) -> Contacts:
         points=trimesh.transform_points(contacts.points, rest_to_file),
         normals=np.asarray(contacts.normals) @ rest_to_file[:3, :3].T,
     )
+
 
 def _turn(angle_deg: float) -> np.ndarray:
     return trimesh.transformations.rotation_matrix(np.radians(angle_deg), [0.0, 0.0, 1.0])
@@ -453,7 +456,7 @@ def insert_grips(plan: Plan, stages) -> tuple[dict, dict, dict]:
     seconds: dict = {}
     if not plan.configurations or plan.kit.tip.insert is None:
         return chosen, tried, seconds
-    ranges = ScoreRanges.of(plan.gripper, plan.kit)
+    ranges = ScoreRanges.of(plan.gripper, plan.kit, plan.settings.mu)
     levels = flexibility_levels(len(plan.parts))
     counts = {c.id: len(c.parts) for c in plan.configurations}
     for p, part in enumerate(plan.parts):
@@ -723,7 +726,7 @@ def with_pair_quality(plan: Plan, design) -> Plan:
     its parts'); its grasp in plan.json is the one measured on the pair it is served by.
     """
     served = {s.part: s.quality for insert in design.inserts for s in insert.served}
-    ranges = ScoreRanges.of(plan.gripper, plan.kit)
+    ranges = ScoreRanges.of(plan.gripper, plan.kit, plan.settings.mu)
     parts, delta = [], 0.0
     for part in plan.parts:
         grip = part.grip

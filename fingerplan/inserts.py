@@ -39,6 +39,7 @@ from fingerplan.model import (
     Configuration,
     FingerplanError,
     InputError,
+    PartStatus,
     Settings,
     load_gripper,
     load_kit,
@@ -721,7 +722,21 @@ def plan_inserts(plan: Plan, stages=None) -> Plan:
     from fingerplan.insert_grasps import insert_grips, with_insert_grips, with_pair_quality
 
     start = time.perf_counter()
-    chosen, tried, searched = insert_grips(plan, stages) if stages is not None else ({}, {}, {})
+    chosen: dict = {}
+    tried: dict = {}
+    searched: dict = {}
+    if stages is None:
+        pass
+    elif plan.settings.simulate == "reject":
+        # reject keeps the grasps that hold in simulation, which models the flat pads only
+        tried = {
+            p.name: "not tried: --simulate reject keeps only grasps that hold in simulation, "
+            "and the simulator models the kit's flat pads"
+            for p in plan.parts
+            if p.status == PartStatus.UNGRIPPABLE
+        }
+    else:
+        chosen, tried, searched = insert_grips(plan, stages)
     pads_plan = plan
     while True:
         plan = with_insert_grips(pads_plan, stages, chosen, tried)

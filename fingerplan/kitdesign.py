@@ -353,7 +353,7 @@ class _Run:
         self.sequences = u.chains.sequences
         self.tick("universe", t)
         t = time.perf_counter()
-        ranges = ScoreRanges.of(self.gripper, self.envelope)
+        ranges = ScoreRanges.of(self.gripper, self.envelope, self.settings.mu)
         fn = functools.partial(
             _candidates_task,
             chains=u.chains,
@@ -615,6 +615,12 @@ def design_kit(
     KitDesign
     """
     settings = settings or Settings(time_limit=DESIGN_TIME_LIMIT)
+    if settings.grip != "outside":
+        # The design space's configurations are the paper's, pads facing each other.
+        raise InputError(
+            f"grip {settings.grip!r}: kit design plans outside grips only; use --grip outside",
+            "--grip",
+        )
     gripper, start_kit = load_gripper(gripper), load_kit(kit)
     if isinstance(bounds, dict):
         bounds = Bounds(**bounds)

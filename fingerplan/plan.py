@@ -188,6 +188,8 @@ def stable_pose_json(pose: StablePose) -> dict:
             "among": int(pose.among),
         }
     }
+
+
 def simulation_json(simulation) -> dict:
     """Return a part's ``simulation`` entry from its :class:`~.physics.records.PartSimulation`."""
     return simulation.to_dict()
@@ -430,7 +432,6 @@ def inserts_json(design: InsertDesign) -> dict:
     }
 
 
-
 # -- kit design -------------------------------------------------------------------------------
 
 
@@ -489,7 +490,6 @@ def design_json(report: DesignReport, seconds: bool = True) -> dict:
     if seconds:
         out["seconds"] = {k: round(float(v), 3) for k, v in report.seconds.items()}
     return out
-
 
 
 PLAN_RESULTS: dict[str, Callable[[Any], dict]] = {

@@ -95,6 +95,21 @@ def torsional_coefficient(settings: Settings) -> float:
     return soft_torsion(settings.mu, settings.soft_contact_radius)
 
 
+HOLDING_MODEL_TEXT = {
+    "name": "/".join(HOLDING_MODEL),
+    "normal_forces": "rigid pads: affine over each pad's contacts, the two pads' "
+    "gradients opposite; a line pressed through a uniform elastic layer (Winkler), "
+    "each of its pieces as stiff as its length",
+    "contacts": f"line: the midpoints of {LINE_SAMPLES} equal pieces of each line; "
+    "flat: the corners of each pad's contact polygon; point: the point",
+    "line_samples": LINE_SAMPLES,
+    "friction": "one elliptic cone over sliding and torsion per contact",
+    "torsion_at": "line samples and point contacts; none on flat patches",
+    "load_cases": "safety x weight along +x, -x, +y, -y, +z, -z of the resting frame",
+}
+"""The parts of :func:`holding_model` that no setting changes: what this version computes."""
+
+
 def holding_model(settings: Settings, gripper: Gripper) -> dict:
     """Return the assumptions behind every ``required_force`` of a run, for plan.json.
 
@@ -115,23 +130,18 @@ def holding_model(settings: Settings, gripper: Gripper) -> dict:
         hundredths of a newton.
     """
     torsion = torsional_coefficient(settings)
+    text = HOLDING_MODEL_TEXT
     return {
-        "name": "/".join(HOLDING_MODEL),
-        "normal_forces": "rigid pads: affine over each pad's contacts, the two pads' "
-        "gradients opposite; a line pressed through a uniform elastic layer (Winkler), "
-        "each of its pieces as stiff as its length",
-        "contacts": f"line: the midpoints of {LINE_SAMPLES} equal pieces of each line; "
-        "flat: the corners of each pad's contact polygon; point: the point",
-        "line_samples": LINE_SAMPLES,
-        "friction": "one elliptic cone over sliding and torsion per contact",
+        **{key: text[key] for key in ("name", "normal_forces", "contacts", "line_samples")},
+        "friction": text["friction"],
         "mu": float(settings.mu),
         "torsional_mu": round(torsion, 9),
         "torsional_mu_from": "setting"
         if settings.torsional_mu is not None
         else f"soft_contact_radius (3 pi / 16 = {HERTZ_TORSION_FACTOR:.6f} mu a)",
         "soft_contact_radius": float(settings.soft_contact_radius),
-        "torsion_at": "line samples and point contacts; none on flat patches",
-        "load_cases": "safety x weight along +x, -x, +y, -y, +z, -z of the resting frame",
+        "torsion_at": text["torsion_at"],
+        "load_cases": text["load_cases"],
         "safety": float(settings.safety),
         "force_floor": float(gripper.force_min),
         "force_floor_from": "gripper gripping_force[0]"

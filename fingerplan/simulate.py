@@ -438,11 +438,21 @@ def worst_part(plan) -> str | None:
 
 
 def failed_parts(records: dict) -> list:
-    """Return the names of parts whose simulation failed or went unstable."""
+    """Return the names of parts whose simulation failed or went unstable.
+
+    A grasp the simulator does not model (an inside grip, one in fingertip inserts:
+    :data:`~fingerplan.physics.cell.NOT_MODELLED`) is not a failure: its record says so.
+    """
+    from fingerplan.physics.cell import NOT_MODELLED
+
+    def not_modelled(record) -> bool:
+        return record.status == "failed" and record.reason.split(":")[0] in NOT_MODELLED
+
     return [
         name
         for name, r in records.items()
-        if r.status == "failed" or any(c.verdict in ("failed", "unstable") for c in r.cases)
+        if not not_modelled(r)
+        and (r.status == "failed" or any(c.verdict in ("failed", "unstable") for c in r.cases))
     ]
 
 

@@ -378,7 +378,6 @@ class Grasp:
             side=sides,
         )
 
-
     def holding_contacts(
         self,
         mu: float = 0.3,

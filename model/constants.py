@@ -1,10 +1,13 @@
 """Physical constants and the numerical tolerances of the whole project, in one place.
 
-Every comparison of floats that needs slack takes its slack from :data:`TOLERANCES`. Each
-value says what it is measured in and why it has the size it has; change one only with the
-test that pins it. Model parameters a user could meaningfully tune (the grasp search's
-angular tolerances, the shell gap of :data:`fingerplan.geometry.mesh.GAP_TOLERANCE`, a
-fitted surface's residual) are named, documented constants of the modules that use them.
+Every comparison of floats in the model, geometry and solvers packages that needs slack
+takes it from :data:`TOLERANCES` (``tests/model/test_constants.py`` keeps geometry free of
+inline slacks); the checks of plan.json and the simulator name theirs beside the rounding
+they allow for. Each value says what it is measured in and why it has the size it has;
+change one only with the test that pins it. Model parameters a user could meaningfully
+tune (the grasp search's angular tolerances, the shell gap of
+:data:`fingerplan.geometry.mesh.GAP_TOLERANCE`, a fitted surface's residual) are named,
+documented constants of the modules that use them.
 """
 
 from __future__ import annotations

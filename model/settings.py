@@ -151,12 +151,10 @@ class Settings:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise InputError(f"{name} must be a number, got {value!r}", name)
-            if (
-                not math.isfinite(value)
-                or value < 0
-                or (value == 0 and name in ("density", "time_limit"))
-            ):
-                raise InputError(f"{name} must be a finite positive number, got {value!r}", name)
+            positive = name in ("density", "time_limit")
+            if not math.isfinite(value) or value < 0 or (value == 0 and positive):
+                kind = "positive" if positive else "non-negative"
+                raise InputError(f"{name} must be a finite {kind} number, got {value!r}", name)
         if (
             isinstance(self.contact_tolerance, bool)
             or not isinstance(self.contact_tolerance, (int, float))

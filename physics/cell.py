@@ -27,6 +27,7 @@ from fingerplan.model.constants import GRAVITY
 from .primitives import grasp_primitives
 
 __all__ = [
+    "NOT_MODELLED",
     "Cell",
     "CellError",
     "contact_planes",
@@ -35,6 +36,10 @@ __all__ = [
     "read_cell",
     "read_part",
 ]
+
+NOT_MODELLED = ("inside_grip", "insert_grasp")
+"""Grasps the simulator does not model (its jaws close onto flat pads): their records fail
+with these codes by design, not because the part or its file is at fault."""
 
 MASS_TOL = 1e-3
 """Relative difference between the part file's mass and the plan's beyond which the file is
@@ -364,9 +369,7 @@ def read_cell(plan: dict, part, *, kit=None, meshes=None) -> Cell:
         mesh = meshes[name]
         digest = ""
     else:
-        mesh, digest = read_part(
-            path, entry.get("file_sha256"), settings, where, entry.get("body")
-        )
+        mesh, digest = read_part(path, entry.get("file_sha256"), settings, where, entry.get("body"))
     volume = float(mesh.volume)
     plan_density = float(settings.get("density", 2.7))
     mass_now = volume * plan_density * 1e-6

@@ -91,18 +91,6 @@ class Primitive:
             return np.zeros(len(np.asarray(points).reshape(-1, 3)))
         return (np.asarray(points, dtype=float).reshape(-1, 3) - self.center) @ self.axis
 
-    def to_dict(self) -> dict:
-        """Return the primitive for plan.json (file frame, mm)."""
-        out = {
-            "kind": self.kind,
-            "center": [round(float(v), 6) for v in self.center],
-            "radius": round(float(self.radius), 6),
-        }
-        if self.kind == "cylinder":
-            out["axis"] = [round(float(v), 9) for v in self.axis]
-            out["length"] = round(2.0 * float(self.half_length), 6)
-        return out
-
 
 def inside(primitive: Primitive, points) -> bool:
     """Whether every point lies in the primitive's solid (within its tolerance)."""
@@ -131,9 +119,8 @@ def grasp_primitives(vertices, faces, points, kind: str) -> tuple:
     Returns
     -------
     tuple of Primitive
-        One per convex sphere or cylinder of the mesh that holds some contact (at most
-        one per contact; none for flat grasps or when no fitted surface holds the
-        contacts, e.g. a freeform patch).
+        Every convex sphere or cylinder of the mesh that holds some contact (none for
+        flat grasps or when no fitted surface holds the contacts, e.g. a freeform patch).
     """
     if kind not in ("line", "point"):
         return ()

@@ -55,6 +55,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 
+from fingerplan.geometry.grasps import LINE_SAMPLES
 from fingerplan.model.constants import GRAVITY
 
 __all__ = ["PAD_BEDS", "PhysicsSettings", "Thresholds"]
@@ -241,7 +242,7 @@ class PhysicsSettings:
     max_part_speed: float = 20_000.0
     torsion_floor: float = 0.01
     pad_bed: str = "winkler"
-    bed_strips: int = 8
+    bed_strips: int = LINE_SAMPLES
     bed_deflection: float = 0.01
     bed_gap: float = 0.05
     bed_crown: float = 0.02

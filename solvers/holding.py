@@ -77,10 +77,10 @@ force.
 
 Which contacts a grasp presses is the caller's choice. The planner passes the pads'
 elastic beds, sampled (:meth:`fingerplan.geometry.grasps.Grasp.holding_contacts`: a line
-at the midpoints of 8 equal pieces, a flat patch at the area centroids of a 4 x 4 grid,
-each contact weighted by its share, ``weight``), so that the squeeze acts where a rigid pad
-on a uniform elastic layer puts it; a line's two ends or a patch's corners alone would
-lever a moment better than any real contact.
+at the midpoints of 8 equal pieces, each weighted by its share, ``weight``), so that a
+line's squeeze acts where a rigid pad on a uniform elastic layer puts it (its two ends
+alone would lever a moment better than any real contact); a flat patch is pressed at the
+corners of its contact polygon, onto any edge of which a stiff pad can tip.
 
 Checked against closed forms (``tests/solvers/test_holding_cases.py``: a line with the
 centre of mass off its middle or beyond its end, lumped at its ends or sampled, a flanged

@@ -125,6 +125,9 @@ def test_plan_states_its_holding_model(small_plan):
     for part in data["parts"]:
         grasp = part["grasp"]
         assert grasp["gripping_force"] == max(grasp["required_force"], 50.0)
+    assert check_plan(data) == []
+    model["line_samples"] = 2  # a model this version does not compute
+    assert any("holding model: line_samples 2" in p for p in check_plan(data))
 
 
 def test_plan_json_is_valid_json_and_stable(small_plan):

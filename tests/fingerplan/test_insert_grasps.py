@@ -68,6 +68,28 @@ def test_pads_cannot_grip_them_without_inserts(family):
 
 
 @pytest.mark.slow
+def test_insert_grasps_are_rated_with_the_plans_friction(family, tmp_path):
+    files, poses = family
+    plan = plan_family(files, poses=poses, settings=Settings(inserts="where-needed", mu=0.6))
+    assert plan.gripped == 3
+    write_insert_stls(plan, tmp_path)
+    assert check_plan(plan.to_dict(), directory=tmp_path) == []
+
+
+@pytest.mark.slow
+def test_simulate_reject_takes_no_insert_grasp(family):
+    files, poses = family
+    settings = Settings(inserts="where-needed", simulate="reject")
+    plan = plan_family(files, poses=poses, settings=settings)
+    parts = {p.name: p for p in plan.parts}
+    assert parts["block"].status == PartStatus.GRIPPED
+    for name in ("cone", "bevel-gear"):
+        assert parts[name].status == PartStatus.UNGRIPPABLE
+        assert "with inserts: not tried: --simulate reject" in parts[name].reason
+    assert check_plan(plan.to_dict()) == []
+
+
+@pytest.mark.slow
 def test_where_needed_grips_them_with_inserts_and_the_plan_checks(planned):
     plan, path = planned
     parts = {p.name: p for p in plan.parts}

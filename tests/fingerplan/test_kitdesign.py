@@ -159,6 +159,7 @@ def test_a_designed_kit_planned_again_grips_what_the_design_said(tmp_path, capsy
         (["--max-count", "C_3=1,C_4=2"], "mirrors"),
         (["--min-count", "Q=1"], "unknown module 'Q'"),
         (["--objective", "speed=1"], "unknown term"),
+        (["--grip", "inside"], "kit design plans outside grips only"),
     ],
 )
 def test_bad_bounds_are_one_line_and_exit_2(capsys, options, words):

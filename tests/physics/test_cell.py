@@ -58,7 +58,19 @@ def test_only_gripped_parts_are_cells(cube_plan):
 
 
 def test_a_grasp_in_fingertip_inserts_is_not_simulated(cube_plan):
+    from fingerplan.physics.cases import simulate_part
+    from fingerplan.simulate import failed_parts
+
     cube_plan["parts"][0]["grasp"]["kind"] = "insert"
     with pytest.raises(CellError, match="fingertip inserts is not simulated") as error:
         read_cell(cube_plan, "cube30")
     assert error.value.reason == "insert_grasp"
+    # Its record says so, and it is no failure of the part (no exit 1 for it) ...
+    record = simulate_part(cube_plan, "cube30")
+    assert record.status == "failed" and record.reason.startswith("insert_grasp:")
+    assert failed_parts({"cube30": record}) == []
+    # ... as a missing part file is.
+    cube_plan["parts"][0]["grasp"]["kind"] = "flat"
+    cube_plan["parts"][0]["file"] = "/nonexistent/cube30.stl"
+    missing = simulate_part(cube_plan, "cube30")
+    assert failed_parts({"cube30": missing}) == ["cube30"]
