@@ -344,9 +344,11 @@ def _check_part(part, config, kit, gripper, settings, meshes, sample, plan_data=
         # Gripped by inserts: the grasp points are where the bare pads would touch, and the
         # inserts stand between them and the pads.
         from fingerplan.insert_grasps import check_insert_grasp
-        from fingerplan.inserts import _settings
+        from fingerplan.inserts import plan_settings
 
-        problems += check_insert_grasp(part, plan_data or {}, kit, pad, _settings(plan_data or {}))
+        problems += check_insert_grasp(
+            part, plan_data or {}, kit, pad, plan_settings(plan_data or {})
+        )
     elif not np.allclose(points[0], expect["right"], atol=near) or not np.allclose(
         points[1], expect["left"], atol=near
     ):

@@ -297,11 +297,26 @@ def _settings(args):
 
 
 def _pose_index(args) -> int | None:
-    """Read ``--pose N``: a stable pose number, or None when ``--pose`` is not a number."""
+    """Read ``--pose N``: a stable pose number, or None when ``--pose`` is not a number.
+
+    A negative number, or a number beside ``--poses K`` > 1 (which lets the plan choose),
+    is a usage error.
+    """
+    from fingerplan.model import InputError
+
     text = (getattr(args, "pose", None) or "").strip()
-    if text.lstrip("-").isdigit():
-        return int(text)
-    return None
+    if not text.lstrip("-").isdigit():
+        return None
+    index = int(text)
+    if index < 0:
+        raise InputError(f"a stable pose number is 0 or more, got {index}", "--pose")
+    if getattr(args, "poses", 1) > 1:
+        raise InputError(
+            f"--pose {index} rests every part in one pose, --poses {args.poses} lets the plan "
+            "choose among several: give one of them",
+            "--pose",
+        )
+    return index
 
 
 def _pose(args):

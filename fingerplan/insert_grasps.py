@@ -144,10 +144,7 @@ def lowest_height(chains: Chains, frames: ig.InsertFrames, spec, settings: Setti
     With the part not slid up the pads: the table lies ``height`` below the pad centre.
     """
     pad_z = float(chains.pad_center[0, 2])
-    lo, hi = ig.blank_box(spec)
-    corners = np.array(
-        [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (0, hi[2])]
-    )
+    corners = ig.blank_corners(spec)
     blank_z = max(
         float(trimesh.transform_points(corners, pose)[:, 2].max())
         for pose in frames.insert_to_gripper(0.0)
@@ -360,10 +357,7 @@ def insert_grip(
 
 
 def _blank_clears_table(design, spec, table_z: float, settings: Settings) -> bool:
-    lo, hi = ig.blank_box(spec)
-    corners = np.array(
-        [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
-    )
+    corners = ig.blank_corners(spec)
     highest = max(
         float(trimesh.transform_points(corners, pose)[:, 2].max())
         for pose in design.grasp.insert_to_gripper
@@ -646,10 +640,7 @@ def check_insert_grasp(part: dict, data: dict, kit, pad, settings: Settings) -> 
         return problems + [f"{where}: its insert pair {outcome.get('pair')} is not two inserts"]
     stated = []
     table = float(part["table_z"])
-    lo, hi = ig.blank_box(spec)
-    corners = np.array(
-        [[a, b, c] for a in (lo[0], hi[0]) for b in (lo[1], hi[1]) for c in (0, hi[2])]
-    )
+    corners = ig.blank_corners(spec)
     for entry, s in served:
         if entry.get("configuration") != part.get("configuration"):
             problems.append(f"{where}: its insert belongs to another configuration")

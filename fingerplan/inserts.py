@@ -62,6 +62,7 @@ __all__ = [
     "configuration_frames",
     "design_inserts",
     "plan_inserts",
+    "plan_settings",
     "write_inserts",
     "check_inserts",
 ]
@@ -546,7 +547,8 @@ def _plan_meshes(data, settings, meshes):
     return out
 
 
-def _settings(data) -> Settings:
+def plan_settings(data: dict) -> Settings:
+    """Return the :class:`Settings` a plan.json states (the defaults where it cannot say)."""
     stored = dict(data.get("settings", {}))
     known = {f for f in Settings.__dataclass_fields__}
     try:
@@ -600,7 +602,7 @@ def design_inserts(
     """
     start = time.perf_counter()
     data = _read_plan(plan)
-    settings = settings or _settings(data)
+    settings = settings or plan_settings(data)
     kit = load_kit(kit or data["kit"].get("file") or data["kit"]["name"])
     gripper = load_gripper(gripper or data["gripper"].get("file") or data["gripper"]["name"])
     if kit.tip.insert is None:
@@ -976,7 +978,7 @@ def check_inserts(plan, meshes=None, directory=None, samples: int = 5, edge: flo
         if directory
         else (Path(plan).parent if not isinstance(plan, dict) else Path("."))
     )
-    settings = _settings(data)
+    settings = plan_settings(data)
     tolerance = settings.contact_tolerance + 1e-6
     problems = []
     try:

@@ -64,6 +64,7 @@ from fingerplan.model.rotations import ROTATIONS
 
 __all__ = [
     "RASTER_STEP",
+    "blank_corners",
     "GAP_BETWEEN_INSERTS",
     "InsertFrames",
     "InsertGrasp",
@@ -328,6 +329,14 @@ def blank_box(spec: InsertSpec) -> tuple[np.ndarray, np.ndarray]:
     """Return the blank as ``(lo, hi)`` corners in I, mm."""
     a, b, t = spec.size
     return np.array([-a / 2, -b / 2, 0.0]), np.array([a / 2, b / 2, t])
+
+
+def blank_corners(spec: InsertSpec) -> np.ndarray:
+    """Return the blank's 8 corners (8, 3) in I, mm."""
+    lo, hi = blank_box(spec)
+    return np.array(
+        [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
+    )
 
 
 def insert_raster(spec: InsertSpec, step: float = RASTER_STEP) -> hf.Raster:

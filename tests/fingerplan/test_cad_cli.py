@@ -139,6 +139,11 @@ def test_pose_number_on_every_command(capsys, files):
     assert any("not stable pose 4" in p for p in check_plan(data))
     code, out, err = _run(capsys, "grasps", files["block"], "--pose", "9")
     assert code == 1 and "there is no pose 9: the part has 6 stable poses" in out + err
+    # A negative number, or one beside --poses K, is a usage error.
+    code, _, err = _run(capsys, "grasps", files["block"], "--pose", "-1")
+    assert code == 2 and "a stable pose number is 0 or more" in err
+    code, _, err = _run(capsys, "plan", files["block"], "--pose", "1", "--poses", "3")
+    assert code == 2 and "give one of them" in err
 
 
 def test_bad_input_fails_alone_through_the_command_line(capsys, files, tmp_path):
