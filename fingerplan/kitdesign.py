@@ -62,7 +62,7 @@ from fingerplan.model import (
 from fingerplan.model.kitfile import kit_toml
 from fingerplan.model.settings import DESIGN_TIME_LIMIT
 from fingerplan.model.utility import CRITERIA, ScoreRanges, flexibility_levels, level
-from fingerplan.pipeline import PartGrasps, as_task, candidate_stage
+from fingerplan.pipeline import PartGrasps, as_tasks, candidate_stage
 from fingerplan.planner import Cover, Problem, plan, prepare
 from fingerplan.results import DesignPoint, DesignReport, Plan
 from fingerplan.solvers.cover import UTILITY_SCALE
@@ -244,7 +244,7 @@ class _Run:
         self.ex = ex
         self.stop = stop
         self.progress = progress
-        self.tasks = [as_task(item, i) for i, item in enumerate(parts)]
+        self.tasks = as_tasks(parts)
         self.start = time.perf_counter()
         self.seconds: dict = {}
         self.scale = space.price_scale()

@@ -41,6 +41,8 @@ __all__ = [
     "variant_frame",
     "width_range",
     "as_task",
+    "as_tasks",
+    "unique_names",
     "split_task",
 ]
 
@@ -355,6 +357,60 @@ def _load_task(task: PartTask, settings: Settings):
             "bad_setting", f"there is no body {body}: the file holds {len(bodies)}, from 0"
         )
     return bodies[body]
+
+
+def as_tasks(parts, poses=None) -> list:
+    """Turn a family's parts into tasks (:func:`as_task`), each with a name of its own.
+
+    Parameters
+    ----------
+    parts : sequence
+        Paths, ``(name, bytes[, type])`` or meshes.
+    poses : sequence of (4, 4) float or None, optional
+        Per part.
+
+    Returns
+    -------
+    list of PartTask
+        Named as :func:`unique_names` names them.
+    """
+    poses = list(poses) if poses is not None else [None] * len(parts)
+    return unique_names([as_task(item, i, poses[i]) for i, item in enumerate(parts)])
+
+
+def unique_names(tasks: list) -> list:
+    """Return the tasks with unique names, so that plan.json can refer to each by its name.
+
+    Parts of the same name from files in different folders are named by their path from
+    the folders' common parent (``a/gear`` and ``b/gear``); any name still taken after that
+    (the same file twice, parts given in memory) gets `` (2)``, `` (3)``, ... in order.
+    """
+    import os
+    from pathlib import PurePath
+
+    groups: dict = {}
+    for k, task in enumerate(tasks):
+        groups.setdefault(task.name, []).append(k)
+    names = [task.name for task in tasks]
+    for group in groups.values():
+        sources = [tasks[k].source for k in group]
+        if len(group) < 2 or any(not s or s.startswith("<") for s in sources):
+            continue
+        paths = [PurePath(os.path.abspath(s)) for s in sources]
+        if len(set(paths)) < 2:
+            continue
+        common = PurePath(os.path.commonpath([str(p.parent) for p in paths]))
+        for k, path in zip(group, paths, strict=True):
+            names[k] = path.with_suffix("").relative_to(common).as_posix()
+    used: set = set()
+    for k, name in enumerate(names):
+        count, unique = 1, name
+        while unique in used:
+            count += 1
+            unique = f"{name} ({count})"
+        used.add(unique)
+        names[k] = unique
+    return [t if t.name == n else replace(t, name=n) for t, n in zip(tasks, names, strict=True)]
 
 
 def split_task(task: PartTask, settings: Settings) -> list:

@@ -48,7 +48,7 @@ from fingerplan.model.utility import ScoreRanges
 from fingerplan.pipeline import (
     PartGrasps,
     PartTask,
-    as_task,
+    as_tasks,
     candidate_stage,
     grasp_stage,
     part_stage_for,
@@ -290,8 +290,7 @@ def prepare(
     timings: dict = {}
     if problem.configurations is not None:
         timings["configurations"] = problem.configurations.seconds
-    poses = list(poses) if poses is not None else [None] * len(parts)
-    tasks = [as_task(item, i, poses[i]) for i, item in enumerate(parts)]
+    tasks = as_tasks(parts, poses)
     if pose_index is not None:
         tasks = [
             t

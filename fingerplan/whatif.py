@@ -27,7 +27,7 @@ from fingerplan.model import (
     load_kit,
 )
 from fingerplan.model.sequences import count_sequences
-from fingerplan.pipeline import as_task
+from fingerplan.pipeline import as_tasks
 from fingerplan.planner import Cover, Prepared, Problem, candidates_for, plan, prepare
 from fingerplan.stop import StopRequest
 
@@ -460,7 +460,7 @@ def what_if(
     groups += [[c] for c in (candidates or [])]
     kits = [base_kit] + [apply_changes(base_kit, g) for g in groups]
     labels = ["base"] + [" + ".join(KitChange.parse(c).label for c in g) for g in groups]
-    tasks = [as_task(item, i) for i, item in enumerate(parts)]
+    tasks = as_tasks(parts)
     stopping = None if stop is None else (lambda: stop.requested)
     with open_executor(executor) as ex:
         # Each variant's sequences are enumerated and checked where it is built, and only

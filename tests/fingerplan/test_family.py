@@ -219,3 +219,20 @@ def _diff(x, y, path=""):
             for d in _diff(u, v, f"{path}[{i}]")
         ]
     return [] if x == y else [f"{path}: {x!r} != {y!r}"]
+
+
+def test_parts_of_the_same_name_are_named_apart_and_the_plan_checks(tmp_path):
+    from fingerplan.geometry.spectrum import spectrum_part
+    from fingerplan.pipeline import as_tasks
+
+    for folder, (kind, size) in {"a": ("flat", 3), "b": ("cylindrical", 4)}.items():
+        (tmp_path / folder).mkdir()
+        spectrum_part(kind, size).export(tmp_path / folder / "x.stl")
+    files = [tmp_path / "a" / "x.stl", tmp_path / "b" / "x.stl", tmp_path / "b" / "x.stl"]
+    plan = plan_family(files, "schunk-egl-90", "wbk-paper", Settings(time_limit=10))
+    assert [p.name for p in plan.parts] == ["a/x", "b/x", "b/x (2)"]
+    assert plan.gripped == 3 and check_plan(plan.to_dict()) == []
+    # Parts given in memory under one name are numbered.
+    mesh = spectrum_part("flat", 3)
+    named = as_tasks([("p", b"solid"), ("p", b"solid"), mesh, mesh])
+    assert [t.name for t in named] == ["p", "p (2)", "flat-3", "flat-3 (2)"]
