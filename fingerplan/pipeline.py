@@ -43,6 +43,7 @@ __all__ = [
     "as_task",
     "as_tasks",
     "unique_names",
+    "presented_tasks",
     "split_task",
 ]
 
@@ -411,6 +412,22 @@ def unique_names(tasks: list) -> list:
         used.add(unique)
         names[k] = unique
     return [t if t.name == n else replace(t, name=n) for t, n in zip(tasks, names, strict=True)]
+
+
+def presented_tasks(tasks: list, pose_index: int | None, split: bool, settings: Settings) -> list:
+    """Return the tasks as a run presents them.
+
+    Each in stable pose ``pose_index`` where no pose is given (None: as they are), and with
+    ``split`` each body of a file its own task.
+    """
+    if pose_index is not None:
+        tasks = [
+            replace(t, pose_index=pose_index) if t.pose is None and t.pose_index is None else t
+            for t in tasks
+        ]
+    if split:
+        tasks = [one for t in tasks for one in split_task(t, settings)]
+    return tasks
 
 
 def split_task(task: PartTask, settings: Settings) -> list:

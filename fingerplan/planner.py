@@ -52,7 +52,7 @@ from fingerplan.pipeline import (
     candidate_stage,
     grasp_stage,
     part_stage_for,
-    split_task,
+    presented_tasks,
     width_range,
 )
 from fingerplan.ranking import PartPlan, rank_configurations
@@ -290,16 +290,7 @@ def prepare(
     timings: dict = {}
     if problem.configurations is not None:
         timings["configurations"] = problem.configurations.seconds
-    tasks = as_tasks(parts, poses)
-    if pose_index is not None:
-        tasks = [
-            t
-            if t.pose is not None or t.pose_index is not None
-            else replace(t, pose_index=pose_index)
-            for t in tasks
-        ]
-    if split:
-        tasks = [one for t in tasks for one in split_task(t, problem.settings)]
+    tasks = presented_tasks(as_tasks(parts, poses), pose_index, split, problem.settings)
     chains = problem.chains
     with_candidates = chains is not None and not grasps_only
     if with_candidates:

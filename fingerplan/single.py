@@ -8,10 +8,8 @@ says, per rule, why every other configuration failed. A thin front over
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 from fingerplan.model import DEFAULT_GRIPPER, DEFAULT_KIT, Settings
-from fingerplan.pipeline import PartGrasps, as_task, grasp_stage, split_task
+from fingerplan.pipeline import PartGrasps, as_task, grasp_stage, presented_tasks
 from fingerplan.planner import Problem, Rank, plan, prepare
 from fingerplan.ranking import PartPlan, RankedConfiguration
 
@@ -19,10 +17,7 @@ __all__ = ["RankedConfiguration", "PartPlan", "plan_part", "find_part_grasps", "
 
 
 def _tasks(part, pose, pose_index, split, settings) -> list:
-    task = as_task(part, 0, pose)
-    if pose_index is not None and task.pose is None:
-        task = replace(task, pose_index=pose_index)
-    return split_task(task, settings) if split else [task]
+    return presented_tasks([as_task(part, 0, pose)], pose_index, split, settings)
 
 
 def find_part_grasps(
