@@ -19,7 +19,9 @@ What is checked:
 * the holding model (``holding_model``, when the plan states one): the friction and
   torsion it names are the settings' and the contacts', its force floor the gripper's
   minimum, and every gripped part's gripping force is its required force or that floor,
-  within the gripper's maximum;
+  within the gripper's maximum; a pad grasp's required force is solved again from its
+  contacts in plan.json (the same conic program, Clarabel) where the plan states this
+  version's model;
 * when the plan has fingertip inserts, each insert's STL (beside the plan.json) is a
   watertight solid of its stated volume inside the kit's blank that keeps its fastening
   holes and wall, and every part it serves stays out of it at the grasp, while the jaws
@@ -47,6 +49,7 @@ import numpy as np
 from fingerplan.codes import PartStatus, PlanStatus, check_reasons, known
 from fingerplan.model import CatalogError, Configuration, FingerplanError, load_gripper, load_kit
 from fingerplan.model.constants import TOLERANCES
+from fingerplan.quality import HOLDING_MODEL_TEXT
 
 __all__ = ["check_plan", "CheckContext", "PART_CHECKS", "CONFIGURATION_CHECKS", "PLAN_CHECKS"]
 
@@ -576,7 +579,6 @@ def _check_holding_model(data: dict, context: CheckContext) -> list:
     """Check the plan's holding model against its settings, gripper and gripped parts."""
     model, settings, gripper = data["holding_model"], data["settings"], context.gripper
     problems = []
-    from fingerplan.quality import HOLDING_MODEL_TEXT
 
     # A plan states what its forces assume; where it does, that must be what this version
     # computes (plans written before a key existed leave it out).
@@ -602,10 +604,76 @@ def _check_holding_model(data: dict, context: CheckContext) -> list:
             f"holding model: force floor {model.get('force_floor')} N is not the gripper's "
             f"minimum gripping force {gripper.force_min:g} N"
         )
+    resolve = model.get("line_samples") == HOLDING_MODEL_TEXT["line_samples"]
     for part in data["parts"]:
         if part.get("status") == PartStatus.GRIPPED and "grasp" in part:
             problems += _check_forces(part, torsion, max(floor, 0.0), gripper)
+            if resolve and part["grasp"].get("kind") in ("flat", "line", "point"):
+                problems += _check_required_force(part, settings, gripper)
     return problems
+
+
+REQUIRED_FORCE_REL = 1e-3
+"""Relative agreement of a re-solved required force with the stated one (plan.json rounds
+the contacts to 1e-6 mm, the conic solver's tolerance is about 1e-8)."""
+
+
+def _check_required_force(part: dict, settings: dict, gripper) -> list:
+    """Solve a pad grasp's holding program again from plan.json; compare the force.
+
+    The contacts are the grasp's (file frame), moved to the resting frame by the part's
+    ``pose``; a line is pressed at the midpoints of ``LINE_SAMPLES`` equal pieces between
+    its two ends, each a share of it (:meth:`~fingerplan.geometry.grasps.Grasp.holding_contacts`).
+    """
+    from fingerplan.geometry.grasps import LINE_SAMPLES
+    from fingerplan.solvers.holding import holding_check
+
+    where = f"part {part['name']}"
+    grasp = part["grasp"]
+    try:
+        pose = np.asarray(part["pose"], float)
+        rotation, shift = pose[:3, :3], pose[:3, 3]
+        contacts = grasp["contacts"]
+        points = np.array([c["point"] for c in contacts], float) @ rotation.T + shift
+        normals = np.array([c["normal"] for c in contacts], float) @ rotation.T
+        mu = np.array([c["mu"] for c in contacts], float)
+        torsion = np.array([c.get("torsional_mu", 0.0) for c in contacts], float)
+        sides = np.asarray(grasp["normals"], float) @ rotation.T
+        com = rotation @ np.asarray(part["center_of_mass"], float) + shift
+        mass, stated = float(part["mass"]), float(grasp["required_force"])
+    except (KeyError, TypeError, ValueError):
+        return [f"{where}: its grasp's contacts, pose or mass cannot be read"]
+    side = np.argmax(normals @ sides.T, axis=1)
+    weight = np.ones(len(points))
+    if grasp["kind"] == "line":
+        if sorted(np.bincount(side, minlength=2).tolist()) != [2, 2]:
+            return [f"{where}: a line grasp's contacts are not two ends per side"]
+        t = (np.arange(LINE_SAMPLES) + 0.5) / LINE_SAMPLES
+        rows = [np.flatnonzero(side == k) for k in (0, 1)]
+        points = np.vstack([points[r[0]] + np.outer(t, points[r[1]] - points[r[0]]) for r in rows])
+        pick = np.repeat([r[0] for r in rows], LINE_SAMPLES)
+        normals, mu, torsion, side = normals[pick], mu[pick], torsion[pick], side[pick]
+        weight = np.full(len(points), 1.0 / LINE_SAMPLES)
+    soft = bool(np.any(torsion > 0))
+    hold = holding_check(len(points), soft).check(
+        points,
+        normals,
+        mu,
+        com,
+        mass,
+        gripper.force_max,
+        torsion,
+        side=side,
+        weight=weight,
+        safety=float(settings.get("safety", 2.0)),
+    )
+    again = float(hold.required_force)
+    if not abs(again - stated) <= REQUIRED_FORCE_REL * max(stated, 1e-3):
+        return [
+            f"{where}: its contacts need {again:.6g} N to hold (solved again), not the stated "
+            f"{stated:.6g} N"
+        ]
+    return []
 
 
 def _check_forces(part: dict, torsion: float, floor: float, gripper) -> list:

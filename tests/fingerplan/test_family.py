@@ -126,6 +126,11 @@ def test_plan_states_its_holding_model(small_plan):
         grasp = part["grasp"]
         assert grasp["gripping_force"] == max(grasp["required_force"], 50.0)
     assert check_plan(data) == []
+    # Each pad grasp's required force is solved again from its contacts.
+    tampered = copy.deepcopy(data)
+    grasp = tampered["parts"][0]["grasp"]
+    grasp["required_force"] *= 0.9
+    assert any("(solved again)" in p for p in check_plan(tampered))
     model["line_samples"] = 2  # a model this version does not compute
     assert any("holding model: line_samples 2" in p for p in check_plan(data))
 
