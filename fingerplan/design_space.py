@@ -43,6 +43,7 @@ __all__ = [
     "Bounds",
     "DesignSpace",
     "Universe",
+    "named_values",
     "parse_counts",
     "parse_lengths",
     "parse_prices",
@@ -146,23 +147,33 @@ def parse_lengths(text) -> tuple:
     return template, tuple(lengths)
 
 
+def named_values(text, form: str, option: str) -> list:
+    """Read ``NAME=VALUE,...`` (or a dict) into ``(name, value)`` pairs, values unread.
+
+    Raises
+    ------
+    InputError
+        For an item without ``=``: "expected ``form``", naming ``option``.
+    """
+    if isinstance(text, dict):
+        return list(text.items())
+    items = []
+    for item in (s.strip() for s in str(text).split(",")):
+        if not item:
+            continue
+        name, sep, value = item.partition("=")
+        if not sep:
+            raise InputError(f"expected {form}, got {item!r}", option)
+        items.append((name.strip(), value.strip()))
+    return items
+
+
 def parse_prices(text) -> dict:
     """Read ``MODULE=PRICE,...`` (prices of modules the kit file does not price)."""
     if not text:
         return {}
-    if isinstance(text, dict):
-        items = list(text.items())
-    else:
-        items = []
-        for item in (s.strip() for s in str(text).split(",")):
-            if not item:
-                continue
-            name, sep, value = item.partition("=")
-            if not sep:
-                raise InputError(f"expected MODULE=PRICE, got {item!r}", "--prices")
-            items.append((name.strip(), value.strip()))
     out = {}
-    for name, value in items:
+    for name, value in named_values(text, "MODULE=PRICE", "--prices"):
         try:
             price = float(value)
         except (TypeError, ValueError):

@@ -44,10 +44,8 @@ from fingerplan.model import (
     load_gripper,
     load_kit,
 )
-from fingerplan.quality import GraspQuality
+from fingerplan.quality import GraspQuality, rate_contacts
 from fingerplan.results import Insert, InsertDesign, InsertOutcome, Plan, ServedPart
-from fingerplan.solvers.epsilon import epsilon_bracket
-from fingerplan.solvers.holding import holding_check
 
 __all__ = [
     "CONTACTS_PER_FINGER",
@@ -112,38 +110,10 @@ def insert_quality(
     -------
     GraspQuality
     """
-    bracket = epsilon_bracket(
-        contacts.points,
-        contacts.normals,
-        contacts.mu,
-        center_of_mass,
-        torque_scale,
-        contacts.torsional_mu,
-    )
-    # An insert's contacts lie on a shaped surface, not in one pad plane, so the rigid pad's
-    # distribution of normal forces does not apply: each contact's normal force is free, and
-    # sliding and twisting share one friction budget per contact, as on pads.
-    hold = holding_check(len(contacts), contacts.soft, normals="free", cone="elliptic").check(
-        contacts.points,
-        contacts.normals,
-        contacts.mu,
-        center_of_mass,
-        mass_kg,
-        force_max,
-        contacts.torsional_mu,
-        safety=settings.safety,
-    )
-    return GraspQuality(
-        contacts=contacts,
-        epsilon_lower=float(bracket.lower),
-        epsilon_upper=float(bracket.upper),
-        epsilon_converged=bool(bracket.converged),
-        holds=bool(hold.holds),
-        force_closure=bool(hold.force_closure),
-        required_force=float(hold.required_force),
-        status=hold.status,
-        reason=hold.reason,
-        seconds=float(bracket.seconds + hold.seconds),
+    # An insert's contacts lie on a shaped surface, not in one pad plane: each contact's
+    # normal force is free, sliding and twisting sharing one friction budget, as on pads.
+    return rate_contacts(
+        contacts, center_of_mass, torque_scale, mass_kg, force_max, settings.safety
     )
 
 

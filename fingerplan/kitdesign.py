@@ -48,7 +48,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fingerplan.design_space import Bounds, DesignSpace, Universe, universe
+from fingerplan.design_space import Bounds, DesignSpace, Universe, named_values, universe
 from fingerplan.executors import open_executor
 from fingerplan.model import (
     GraspStatus,
@@ -116,19 +116,8 @@ def parse_objective_weights(text) -> dict | None:
     """
     if text is None or text == "":
         return None
-    if isinstance(text, dict):
-        items = list(text.items())
-    else:
-        items = []
-        for item in (s.strip() for s in str(text).split(",")):
-            if not item:
-                continue
-            name, sep, value = item.partition("=")
-            if not sep:
-                raise InputError(f"expected term=weight, got {item!r}", "--objective")
-            items.append((name.strip(), value.strip()))
     out = {}
-    for name, value in items:
+    for name, value in named_values(text, "term=weight", "--objective"):
         if name not in OBJECTIVE_TERMS:
             raise InputError(
                 f"unknown term {name!r}; the terms are {', '.join(OBJECTIVE_TERMS)}",

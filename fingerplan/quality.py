@@ -18,7 +18,13 @@ from fingerplan.model import Gripper, Settings
 from fingerplan.solvers.epsilon import epsilon_bracket
 from fingerplan.solvers.holding import HOLDING_MODEL, holding_check
 
-__all__ = ["GraspQuality", "grasp_quality", "holding_model", "torsional_coefficient"]
+__all__ = [
+    "GraspQuality",
+    "grasp_quality",
+    "rate_contacts",
+    "holding_model",
+    "torsional_coefficient",
+]
 
 
 @dataclass(frozen=True, eq=False, slots=True)
@@ -172,7 +178,53 @@ def grasp_quality(
     settings : Settings
         ``mu``, ``safety``, ``soft_contact_radius`` and ``torsional_mu`` are used.
     """
-    contacts = grasp.contacts(settings.mu, torsional_coefficient(settings))
+    torsion = torsional_coefficient(settings)
+    return rate_contacts(
+        grasp.contacts(settings.mu, torsion),
+        center_of_mass,
+        torque_scale,
+        mass_kg,
+        gripper.force_max,
+        settings.safety,
+        bed=grasp.holding_contacts(settings.mu, torsion),
+        force_floor=float(gripper.force_min) if math.isfinite(gripper.force_min) else 0.0,
+    )
+
+
+def rate_contacts(
+    contacts: Contacts,
+    center_of_mass,
+    torque_scale: float,
+    mass_kg: float,
+    force_max: float,
+    safety: float,
+    *,
+    bed: Contacts | None = None,
+    force_floor: float = 0.0,
+) -> GraspQuality:
+    """Bracket the epsilon of contacts and check that a gripper holds the part with them.
+
+    Parameters
+    ----------
+    contacts : Contacts
+        In the resting frame; their epsilon bracket is the grasp's.
+    center_of_mass : (3,) float
+        In the resting frame, mm.
+    torque_scale : float
+        mm.
+    mass_kg : float
+    force_max : float
+        The gripper's largest gripping force, N.
+    safety : float
+        Factor on the weight the grasp must resist in every direction.
+    bed : Contacts, optional
+        What two rigid pads press (:meth:`~fingerplan.geometry.grasps.Grasp.holding_contacts`:
+        normal forces follow each pad's ``side`` and ``weight``); None: ``contacts``, each
+        with a free normal force and one elliptic friction budget (an insert's contacts lie
+        on a shaped surface, not in one pad plane).
+    force_floor : float
+        The gripper's least gripping force, N.
+    """
     bracket = epsilon_bracket(
         contacts.points,
         contacts.normals,
@@ -181,19 +233,31 @@ def grasp_quality(
         torque_scale,
         contacts.torsional_mu,
     )
-    bed = grasp.holding_contacts(settings.mu, torsional_coefficient(settings))
-    hold = holding_check(len(bed), bed.soft).check(
-        bed.points,
-        bed.normals,
-        bed.mu,
-        center_of_mass,
-        mass_kg,
-        gripper.force_max,
-        bed.torsional_mu,
-        side=bed.side,
-        weight=bed.weight,
-        safety=settings.safety,
-    )
+    if bed is None:
+        program = holding_check(len(contacts), contacts.soft, normals="free", cone="elliptic")
+        hold = program.check(
+            contacts.points,
+            contacts.normals,
+            contacts.mu,
+            center_of_mass,
+            mass_kg,
+            force_max,
+            contacts.torsional_mu,
+            safety=safety,
+        )
+    else:
+        hold = holding_check(len(bed), bed.soft).check(
+            bed.points,
+            bed.normals,
+            bed.mu,
+            center_of_mass,
+            mass_kg,
+            force_max,
+            bed.torsional_mu,
+            side=bed.side,
+            weight=bed.weight,
+            safety=safety,
+        )
     return GraspQuality(
         contacts=contacts,
         epsilon_lower=float(bracket.lower),
@@ -205,5 +269,5 @@ def grasp_quality(
         status=hold.status,
         reason=hold.reason,
         seconds=float(bracket.seconds + hold.seconds),
-        force_floor=float(gripper.force_min) if math.isfinite(gripper.force_min) else 0.0,
+        force_floor=force_floor,
     )

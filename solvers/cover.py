@@ -44,6 +44,7 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 from ortools.sat.python import cp_model
@@ -312,7 +313,17 @@ class CoverModel:
     utility: object
 
 
-def representatives(data: CoverData, excluded=()) -> np.ndarray:
+class CandidateTable(Protocol):
+    """Candidates ``(k, 3)`` int (part, grasp, sequence) and their utility ``(k,)``."""
+
+    @property
+    def candidates(self) -> np.ndarray: ...
+
+    @property
+    def utility(self) -> np.ndarray: ...
+
+
+def representatives(data: CandidateTable, excluded=()) -> np.ndarray:
     """Return the best remaining candidate of every (part, sequence) pair, sorted.
 
     Two candidates of one part on one sequence differ only in the grasp and its utility:

@@ -45,7 +45,7 @@ from typing import Any
 import numpy as np
 from ortools.sat.python import cp_model
 
-from .cover import solve_stoppably
+from .cover import representatives, solve_stoppably
 from .status import CP_SAT_STATUS
 
 log = logging.getLogger(__name__)
@@ -282,23 +282,6 @@ class _Oracle:
         return self.known[indices] > 0
 
 
-def _representatives(data: DesignData, excluded: np.ndarray) -> np.ndarray:
-    """Return the best candidate not known to fail of each (part, sequence) pair, sorted.
-
-    Candidates of one part on one sequence differ only in the grasp: a plan using the
-    worse can use the better and lose nothing, so only the best takes part (as in the
-    cover).
-    """
-    live = np.setdiff1d(np.arange(len(data.candidates)), excluded)
-    if live.size == 0:
-        return live
-    part, seq = data.candidates[live, 0], data.candidates[live, 2]
-    order = np.lexsort((live, -data.utility[live], seq, part))
-    ranked = live[order]
-    first = np.r_[True, (np.diff(part[order]) != 0) | (np.diff(seq[order]) != 0)]
-    return np.sort(ranked[first])
-
-
 class DesignSolver:
     """The staged, lazily verified solves of one design instance.
 
@@ -404,7 +387,7 @@ class DesignSolver:
         touches (which of them is best there depends on the span).
         """
         data = self.data
-        live = _representatives(data, np.flatnonzero(self.oracle.known < 0))
+        live = representatives(data, np.flatnonzero(self.oracle.known < 0))
         affected: set = set()
         for cut in self.cuts:
             for key in cut.forbidden:
